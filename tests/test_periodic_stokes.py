@@ -1,0 +1,63 @@
+"""The periodic-Stokeslet reference solver for sphere lattices (porosph.reference.periodic_stokes)
+against what is known independently of it."""
+import math
+
+import numpy as np
+import pytest
+
+from porosph.reference import HASIMOTO_B, ZICK_HOMSY_SC, spheres_sc_sa
+from porosph.reference.periodic_stokes import (PRIMITIVE, PeriodicStokeslet, radius_of,
+                                               sphere_lattice_drag)
+
+
+@pytest.mark.parametrize("lattice", ["sc", "bcc", "fcc"])
+def test_ewald_sum_does_not_depend_on_the_splitting(lattice):
+    # the real/reciprocal split is a computational device: the periodic Stokeslet is one
+    # function (a wrong real-space kernel shows up here at the 10% level)
+    d = np.array([[0.1, 0.2, -0.05], [0.3, 0.01, 0.2], [-0.02, 0.15, 0.11]])
+    g = [PeriodicStokeslet(PRIMITIVE[lattice], xi=x)(d) for x in (2.0, 3.5, 6.0)]
+    scale = np.abs(g[0]).max()
+    assert np.abs(g[1] - g[0]).max() < 1e-10 * scale
+    assert np.abs(g[2] - g[0]).max() < 1e-10 * scale
+
+
+@pytest.mark.parametrize("lattice", ["sc", "bcc", "fcc"])
+def test_periodic_stokeslet_is_symmetric_and_divergence_free(lattice):
+    G = PeriodicStokeslet(PRIMITIVE[lattice])
+    x = np.array([0.13, -0.07, 0.21])
+    g = G(x[None, :])[0]
+    assert np.allclose(g, g.T, atol=1e-12 * np.abs(g).max())
+    assert np.allclose(G(-x[None, :])[0], g, atol=1e-12 * np.abs(g).max())   # even in x
+    h = 1e-4                                   # div G = 0, by central differences
+    div = sum(G((x + h * e)[None, :])[0][i] - G((x - h * e)[None, :])[0][i]
+              for i, e in enumerate(np.eye(3))) / (2 * h)
+    assert np.abs(div).max() < 1e-5 * np.abs(g).max() / np.linalg.norm(x)
+
+
+@pytest.mark.parametrize("lattice", ["sc", "bcc", "fcc"])
+def test_dilute_limit_of_hasimoto(lattice):
+    # 1/K = 1 - b c^(1/3) + c + O(c^2) (Hasimoto 1959; Sangani & Acrivos 1982): at c = 0.001
+    # the neglected terms are ~2e-6; b is each lattice's own constant
+    c = 0.001
+    r = sphere_lattice_drag(lattice, c, n_sources=150)
+    assert r.K == pytest.approx(1 / (1 - HASIMOTO_B[lattice] * c ** (1 / 3) + c), rel=2e-5)
+
+
+def test_simple_cubic_against_zick_homsy_and_sangani_acrivos():
+    for c, n in ((0.125, 200), (0.343, 400)):
+        r = sphere_lattice_drag("sc", c, n_sources=n)
+        # Zick & Homsy give 4 and 3 significant figures
+        assert r.K == pytest.approx(ZICK_HOMSY_SC[c], rel=5e-4 if c < 0.2 else 2e-3)
+    r = sphere_lattice_drag("sc", 0.064, n_sources=150)
+    assert r.K == pytest.approx(spheres_sc_sa(0.064), rel=2e-4)
+
+
+def test_permeability_identity_and_overlap_refused():
+    r = sphere_lattice_drag("bcc", 0.1, n_sources=100)
+    a = radius_of("bcc", 0.1)
+    assert r.k_over_d2 == pytest.approx(2 * a * a / (9 * 0.1 * r.K) / (2 * a) ** 2, rel=1e-12)
+    with pytest.raises(ValueError, match="overlap"):
+        sphere_lattice_drag("fcc", 0.75)
+    with pytest.raises(ValueError, match="lattice"):
+        sphere_lattice_drag("hcp", 0.1)
+    assert radius_of("sc", math.pi / 6) == pytest.approx(0.5)
