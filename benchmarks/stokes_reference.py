@@ -6,7 +6,9 @@ lattice (Hasimoto 1959), no slip on the sphere (porosph.reference.periodic_stoke
 column of Zick & Homsy and the Sangani & Acrivos series are the check of the method; the
 BCC/FCC values are the reference porosph's lattices are held against.
 
-Each point is solved with n and n/2 source points; the difference is its error estimate.
+Each point is solved with n and n/2 source points; the difference is its error estimate (for
+consolidated packings, where the superficial velocity is a flux integral over a plane, at
+least the mismatch between two planes).
 Writes porosph/reference/stokes_spheres.csv (the table porosph.reference reads),
 docs/validation/stokes_reference.json and .md. Merged per point, so an interrupted run keeps
 what it finished.
@@ -34,19 +36,20 @@ def touching(lat):
     return PER_CELL[lat] * 4 / 3 * math.pi * (NEAREST[lat] / 2) ** 3
 
 
-def points():
-    """Solid fractions: Zick & Homsy's SC grid (the check), and for every lattice the
-    non-overlapping porosities of benchmarks/validate_lattices.py and touching."""
+def points(lat):
+    """Solid fractions: first Zick & Homsy's SC grid (the check) and the porosities of
+    benchmarks/validate_lattices.py, touching and consolidated; then a grid from dilute to
+    touching for the reference curves of the plot."""
     zh = [0.027, 0.064, 0.125, 0.216, 0.343, 0.45]
     val = {"sc": [0.55, 0.657, 0.784, 0.875, 0.95], "bcc": [0.45, 0.6, 0.75, 0.875, 0.95],
            "fcc": [0.4, 0.55, 0.7, 0.85, 0.95]}
-    out = {}
-    for lat in ("sc", "bcc", "fcc"):
-        cs = {round(1 - p, 10) for p in val[lat]} | {touching(lat)}
-        if lat == "sc":
-            cs |= set(zh)
-        out[lat] = sorted(cs)
-    return out
+    consolidated = {"sc": [0.25, 0.1], "bcc": [0.15, 0.05], "fcc": [0.15, 0.08]}
+    first = {round(1 - p, 10) for p in val[lat] + consolidated[lat]} | {touching(lat)}
+    if lat == "sc":
+        first |= set(zh)
+    curve = {c for c in (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
+             if c < touching(lat) - 0.01} - first
+    return sorted(first), sorted(curve)
 
 
 def key(lat, c):
@@ -68,7 +71,8 @@ def save(pts):
     meta = {"method": "periodic Stokeslets (Hasimoto 1959, Ewald-summed), method of fundamental "
                       "solutions: sources on a sphere of 0.6 a, least-squares no slip at twice as "
                       "many surface points; porosph.reference.periodic_stokes",
-            "error_estimate": "|K(n) - K(n/2)|"}
+            "error_estimate": "max(|K(n) - K(n/2)|, K * flux mismatch between two planes "
+                              "(consolidated only))"}
     write_atomic(OUT / "stokes_reference.json",
                  json.dumps({"meta": meta, "points": pts}, indent=1, sort_keys=True))
     rows = sorted(pts.values(), key=lambda e: (e["lattice"], e["solid_fraction"]))
@@ -87,11 +91,15 @@ def report(rows):
           "Periodic Stokeslets of the Bravais lattice (Hasimoto 1959; Ewald sums), no slip imposed "
           "in the least-squares sense on the sphere surface with the Stokeslets on a concentric "
           "sphere of radius 0.6 a (method of fundamental solutions). K = F / (6 pi mu a U), U the "
-          "superficial velocity; k = 2 a^2 / (9 c K). Error estimate: the change from n/2 to n "
-          "source points. Residual: rms no-slip velocity on check points between the collocation "
-          "points, in units of U.", "",
+          "superficial velocity; k = 2 a^2 / (9 c K) for separate spheres. Consolidated (overlapping) "
+          "spheres: no slip on the exposed surface only, the superficial velocity from the fluid flux "
+          "through the two planes normal to the flow with the widest fluid cross-section (their "
+          "mismatch is shown), k = mu U V / F. Error estimate: the change from n/2 to n source "
+          "points, or the flux mismatch if larger. Residual: rms no-slip velocity on check points "
+          "between the collocation points, in units of U.", "",
           "| lattice | c | porosity | K | +- | k/d^2 | Zick & Homsy K | Sangani & Acrivos eq. 60 K "
-          "| difference | sources | residual / U | s |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| difference | sources | residual / U | flux mismatch | s |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for e in rows:
         c = e["solid_fraction"]
         zh = next((K for cc, K in ZICK_HOMSY_SC.items()
@@ -102,7 +110,7 @@ def report(rows):
         md.append(f"| {e['lattice'].upper()} | {c:.4f} | {1 - c:.4f} | {e['K']:.5g} | "
                   f"{e['error_K']:.2g} | {e['k_over_d2']:.5g} | {zh if zh is not None else ''} | "
                   f"{f'{sa:.5g}' if sa else ''} | {diff} | {e['n_sources']} | "
-                  f"{e['residual']:.1e} | {e['seconds']:.0f} |")
+                  f"{e['residual']:.1e} | {e.get('flux_mismatch', 0.0):.1e} | {e['seconds']:.0f} |")
     write_atomic(OUT / "stokes_reference.md", "\n".join(md) + "\n")
 
 
@@ -115,21 +123,22 @@ def main(argv=None):
     args = ap.parse_args(argv)
     from porosph.reference.periodic_stokes import sphere_lattice_drag
     pts = load()
-    for lat in args.lattices:
-        for c in points()[lat]:
-            if key(lat, c) in pts and not args.redo:
-                continue
-            n = args.n_touching if abs(c - touching(lat)) < 1e-9 else args.n
-            t = time.process_time()
-            half = sphere_lattice_drag(lat, c, n_sources=n // 2, source_radius=0.6)
-            full = sphere_lattice_drag(lat, c, n_sources=n, source_radius=0.6)
-            pts[key(lat, c)] = {"lattice": lat, "solid_fraction": c, "K": full.K,
-                                "k_over_d2": full.k_over_d2, "K_half": half.K,
-                                "error_K": abs(full.K - half.K), "n_sources": n,
-                                "residual": full.residual, "seconds": time.process_time() - t}
-            save(pts)
-            print(f"{lat} c={c:.4f} K={full.K:.6g} (n/2: {half.K:.6g}) k/d2={full.k_over_d2:.5g} "
-                  f"residual {full.residual:.1e}", flush=True)
+    todo = [(lat, c) for part in (0, 1) for lat in args.lattices for c in points(lat)[part]]
+    for lat, c in todo:
+        if key(lat, c) in pts and not args.redo:
+            continue
+        n = args.n_touching if abs(c - touching(lat)) < 1e-9 else args.n
+        t = time.process_time()
+        half = sphere_lattice_drag(lat, c, n_sources=n // 2, source_radius=0.6)
+        full = sphere_lattice_drag(lat, c, n_sources=n, source_radius=0.6)
+        pts[key(lat, c)] = {"lattice": lat, "solid_fraction": c, "K": full.K,
+                            "k_over_d2": full.k_over_d2, "K_half": half.K,
+                            "error_K": max(abs(full.K - half.K), full.flux_mismatch * full.K),
+                            "flux_mismatch": full.flux_mismatch, "n_sources": n,
+                            "residual": full.residual, "seconds": time.process_time() - t}
+        save(pts)
+        print(f"{lat} c={c:.4f} K={full.K:.6g} (n/2: {half.K:.6g}) k/d2={full.k_over_d2:.5g} "
+              f"residual {full.residual:.1e}", flush=True)
     save(pts)
 
 

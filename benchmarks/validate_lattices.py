@@ -4,7 +4,8 @@ For every lattice and porosity (touching and consolidated below it included) it 
 resolution series (default 24^3, 32^3, 40^3 particles per cubic cell, Wendland C2, Morris walls,
 creeping mode at Re = 0.01), extrapolates k(N) = k_inf + A N^-p (Richardson, order fitted from
 the three resolutions; GCI-style error estimate) and compares with Zick & Homsy (1982) /
-Sangani & Acrivos (1982) for SC, the dilute limit for BCC/FCC, and Kozeny-Carman.
+Sangani & Acrivos (1982) for SC, the Stokes solution computed here by their method for BCC/FCC
+(benchmarks/stokes_reference.py), the LBM peer for consolidated packings, and Kozeny-Carman.
 
 Writes docs/validation/lattices.json, lattices.md and lattices.png; --append merges.
 
@@ -212,16 +213,15 @@ def lbm_reference():
 
 
 def references(lat, phi, R, d, lbm):
-    """Literature first (Zick & Homsy / Sangani & Acrivos for SC, the dilute limit for BCC and
-    FCC at c <= 0.06, used only without an LBM value: it neglects O(c^2), about 1% at
-    c = 0.05); where the literature could not be read here (BCC and FCC at finite c,
-    consolidated packings: Larson & Higdon 1989), the independent LBM value with its error
-    where that error is at most 10%; otherwise none."""
+    """Literature first (Zick & Homsy / Sangani & Acrivos for SC), then the Stokes solution
+    computed here by their method for BCC and FCC and for SC between their values
+    (benchmarks/stokes_reference.py; their BCC/FCC columns could not be read here); for
+    consolidated packings (Larson & Higdon 1989, unread) the independent LBM value with its
+    error where that error is at most 10%; otherwise none. The dilute limit and the LBM value
+    are kept beside the reference."""
     c = 1 - phi
     out = {"kozeny_carman": kozeny_carman(d, phi)}
-    ref = None
-    if lat == "sc":
-        ref = reference_permeability(case(lat, phi, 16))
+    ref = reference_permeability(case(lat, phi, 16))
     dil = dilute_reference(lat, c, R)
     if dil:
         out["dilute_limit"] = dil[0]
@@ -371,12 +371,15 @@ def plot(table):
     a = (3 * cs / (4 * math.pi)) ** (1 / 3)
     ax.semilogy(1 - cs, [k_from_K(spheres_sc_sa(x), r, x) / (2 * r) ** 2 for x, r in zip(cs, a)],
                 ":", color="C0", lw=1, label="SC Sangani & Acrivos 1982")
-    for lat in ("bcc", "fcc"):
-        cd = np.linspace(0.003, 0.06, 30)
-        a = (3 * cd / (4 * math.pi)) ** (1 / 3) * (2 if lat == "bcc" else 4) ** (-1 / 3)
-        ax.semilogy(1 - cd, [dilute_reference(lat, x, r)[0] / (2 * r) ** 2
-                             for x, r in zip(cd, a)], "--", color=colours[lat], lw=1,
-                    label=f"{lat.upper()} dilute limit")
+    from porosph.reference import stokes_table
+    for lat, col in colours.items():
+        pts = sorted((c, v["K"]) for (la, c), v in stokes_table().items() if la == lat)
+        if lat == "sc" or len(pts) < 2:
+            continue
+        cs = np.array([p[0] for p in pts])
+        a = (3 * cs / (4 * math.pi * {"bcc": 2, "fcc": 4}[lat])) ** (1 / 3)
+        ax.semilogy(1 - cs, [k_from_K(K, r, x) / (2 * r) ** 2 for (x, K), r in zip(pts, a)],
+                    "--", color=col, lw=1, label=f"{lat.upper()} Stokes solution here")
     lbm = lbm_reference()
     for lat, col in colours.items():
         sub = sorted((e for (la, _), e in lbm.items() if la == lat
@@ -384,8 +387,7 @@ def plot(table):
                      key=lambda e: e["porosity"])
         if sub:
             ax.semilogy([e["porosity"] for e in sub], [e["k_inf_over_d2"] for e in sub],
-                        "x-.", color=col, lw=0.8, ms=4,
-                        label=f"{lat.upper()} LBM here (extrap., est. < 10%)")
+                        "x", color=col, ms=4, label=f"{lat.upper()} LBM here (extrap., est. < 10%)")
     ph = np.linspace(0.03, 0.97, 100)
     ax.semilogy(ph, ph**3 / (180 * (1 - ph) ** 2), "k-", lw=0.8, alpha=0.6,
                 label="Kozeny-Carman")

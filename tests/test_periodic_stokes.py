@@ -56,8 +56,27 @@ def test_permeability_identity_and_overlap_refused():
     r = sphere_lattice_drag("bcc", 0.1, n_sources=100)
     a = radius_of("bcc", 0.1)
     assert r.k_over_d2 == pytest.approx(2 * a * a / (9 * 0.1 * r.K) / (2 * a) ** 2, rel=1e-12)
-    with pytest.raises(ValueError, match="overlap"):
-        sphere_lattice_drag("fcc", 0.75)
+    with pytest.raises(ValueError, match="reaches porosities"):     # beyond pore closure
+        sphere_lattice_drag("fcc", 0.97)
     with pytest.raises(ValueError, match="lattice"):
         sphere_lattice_drag("hcp", 0.1)
     assert radius_of("sc", math.pi / 6) == pytest.approx(0.5)
+
+
+def test_flux_route_returns_the_cell_mean_for_separate_spheres():
+    # the superficial velocity of consolidated packings is a flux through planes; for separate
+    # spheres it must equal the cell mean U of the represented field (a check on the planes,
+    # the quadrature and the no-slip solution)
+    a = sphere_lattice_drag("sc", 0.3, n_sources=200)
+    b = sphere_lattice_drag("sc", 0.3, n_sources=200, flux=True, plane_points=48)
+    assert b.K == pytest.approx(a.K, rel=5e-4)
+    assert b.flux_mismatch < 1e-3
+
+
+def test_consolidated_simple_cubic_against_lattice_boltzmann():
+    # SC at porosity 0.25 (R/L = 0.58, overlapping): the independent LBM value of
+    # benchmarks/peers/lbmpy_lattices.py (docs/validation/lbm_lattices.json: k/d^2 = 3.025e-4,
+    # Richardson 24/32/48^3, +-5.9%)
+    r = sphere_lattice_drag("sc", 0.75, n_sources=300, source_radius=0.6, plane_points=64)
+    assert r.flux_mismatch < 0.01
+    assert r.k_over_d2 == pytest.approx(3.025e-4, rel=0.059)

@@ -84,11 +84,42 @@ def reference_permeability(cfg: dict):
             if abs(c - g.solid_fraction) < 1e-6:
                 return cylinders_square_sa(c) * g.a**2, "Sangani & Acrivos 1982, Table 1"
         return None
-    if g.name == "lattice" and g.lattice == "sc" and not g.overlapping:
-        c = g.solid_fraction
-        for cc, K in ZICK_HOMSY_SC.items():
-            if abs(cc - c) < 1e-4:
-                return k_from_K(K, g.R, c), "Zick & Homsy 1982, Table 2"
-        if c <= 0.216:
+    if g.name == "lattice":
+        c = 1.0 - g.porosity
+        if g.lattice == "sc" and not g.overlapping:
+            for cc, K in ZICK_HOMSY_SC.items():
+                if abs(cc - c) < 1e-4:
+                    return k_from_K(K, g.R, c), "Zick & Homsy 1982, Table 2"
+        row = stokes_table().get((g.lattice, round(c, 6)))
+        if row:
+            err = 100 * row["error_K"] / row["K"]
+            return (row["k_over_d2"] * (2 * g.R) ** 2,
+                    "Stokes solution here (periodic Stokeslets, as Zick & Homsy 1982; "
+                    + (f"+-{err:.2g}%)" if err >= 0.01 else "+-<0.01%)"))
+        if g.lattice == "sc" and not g.overlapping and c <= 0.216:
             return k_from_K(spheres_sc_sa(c), g.R, c), "Sangani & Acrivos 1982, eq. 60"
     return None
+
+
+def stokes_table() -> dict:
+    """The Stokes drag of SC, BCC and FCC arrays computed by benchmarks/stokes_reference.py
+    (porosph.reference.periodic_stokes: Ewald-summed periodic Stokeslets, the fundamental
+    solution Zick & Homsy 1982 use; checked against their SC column to 0.01-0.1%), keyed by
+    (lattice, solid fraction rounded to 1e-6): {"K", "k_over_d2", "error_K", "n_sources"}. Any other
+    point: porosph.reference.periodic_stokes.sphere_lattice_drag (tens of seconds)."""
+    global _STOKES
+    if _STOKES is None:
+        import csv
+        from pathlib import Path
+        path = Path(__file__).with_name("stokes_spheres.csv")
+        _STOKES = {}
+        if path.exists():
+            rows = [r for r in path.read_text().splitlines() if not r.startswith("#")]
+            for r in csv.reader(rows):
+                _STOKES[(r[0], round(float(r[1]), 6))] = {
+                    "K": float(r[3]), "k_over_d2": float(r[4]), "error_K": float(r[5]),
+                    "n_sources": int(r[6])}
+    return _STOKES
+
+
+_STOKES = None

@@ -81,11 +81,11 @@ class PeriodicStokeslet:
         # more reciprocal vectors, which are cheap matrix products
         self.xi = xi if xi is not None else 2 * math.sqrt(math.pi) / self.volume ** (1 / 3)
         q = math.sqrt(-math.log(tol))            # exp(-q^2) = tol
-        # displacements between points of one sphere (not overlapping) are at most the
-        # nearest-neighbour distance
-        pts = _lattice_points(self.basis, 2 * np.linalg.norm(self.basis, axis=1).max())
-        n2 = np.einsum("ij,ij->i", pts, pts)
-        self.reach = math.sqrt(n2[n2 > 0].min())
+        # displacements are wrapped into the primitive cell centred on the origin before the
+        # real-space sum (G is periodic): none is longer than half its longest diagonal
+        signs = np.array([[1, s2, s3] for s2 in (-1, 1) for s3 in (-1, 1)], float)
+        self.reach = 0.5 * np.linalg.norm(signs @ self.basis, axis=1).max()
+        self._frac = np.linalg.inv(self.basis)
         self.images = _lattice_points(self.basis, q / self.xi + self.reach)
         recip = 2 * math.pi * np.linalg.inv(self.basis).T
         k = _lattice_points(recip, 2 * self.xi * q)
@@ -118,6 +118,7 @@ class PeriodicStokeslet:
         """The (3 len(x), 3 len(y)) matrix of G(x_i - y_j)."""
         nx, ny = len(x), len(y)
         d = (x[:, None, :] - y[None, :, :]).reshape(-1, 3)
+        d = d - np.round(d @ self._frac) @ self.basis
         g = np.empty((nx * ny, 3, 3))
         chunk = 20000
         for s in range(0, len(d), chunk):
@@ -154,34 +155,102 @@ def fibonacci_sphere(n: int) -> np.ndarray:
 class DragResult:
     lattice: str
     solid_fraction: float
-    K: float                  # F / (6 pi mu a U)
+    K: float                  # F / (6 pi mu a U), U the superficial velocity
     k_over_d2: float          # permeability / diameter^2
     n_sources: int
     residual: float           # rms no-slip residual on check points / U
+    flux_mismatch: float      # overlapping only: superficial velocity from two planes, relative
+
+
+def _centres(lattice: str) -> np.ndarray:
+    """Sphere centres of the cubic cell (edge 1) and their 26 neighbour images."""
+    basis = {"sc": [[0, 0, 0]], "bcc": [[0, 0, 0], [0.5, 0.5, 0.5]],
+             "fcc": [[0, 0, 0], [0, 0.5, 0.5], [0.5, 0, 0.5], [0.5, 0.5, 0]]}[lattice]
+    shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return (np.asarray(basis, float)[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+
+
+def _plane_fluid(a, lattice, x0, m):
+    """Midpoints of an m x m grid on the plane x = x0 of the cubic cell that lie in the fluid."""
+    t = (np.arange(m) + 0.5) / m
+    yy, zz = np.meshgrid(t, t, indexing="ij")
+    pts = np.stack([np.full(yy.size, x0), yy.ravel(), zz.ravel()], -1)
+    cen = _centres(lattice)
+    d2 = ((pts[:, None, :] - cen[None, :, :]) ** 2).sum(-1).min(1)
+    return pts[d2 > a * a]
+
+
+def _fluid_fraction(a, lattice, x0):
+    return len(_plane_fluid(a, lattice, x0, 64)) / 64**2
+
+
+def _fluid_flux(G, ys, f, a, lattice, x0, m):
+    """Mean of the fluid velocity u_x over the plane x = x0 of the cubic cell, solid counted
+    as zero (midpoint rule on an m x m grid): the superficial velocity, whatever x0."""
+    fluid = _plane_fluid(a, lattice, x0, m)
+    ux = 0.0
+    for s in range(0, len(fluid), 256):
+        ux += float(((G.matrix(fluid[s:s + 256], ys) @ f).reshape(-1, 3)[:, 0] + 1.0).sum())
+    return ux / (m * m)
 
 
 def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
-                        source_radius: float = 0.7, oversample: int = 2) -> DragResult:
+                        source_radius: float = 0.7, oversample: int = 2,
+                        plane_points: int = 64, flux: bool | None = None) -> DragResult:
     """Dimensionless drag K and k/d^2 of a SC, BCC or FCC array of spheres at solid fraction
-    c (not overlapping), by the method of fundamental solutions described above."""
+    c, by the method of fundamental solutions described above.
+
+    Overlapping (consolidated) spheres, c above touching: no slip is imposed on the exposed
+    part of each sphere only, and the represented field inside the solid no longer vanishes
+    (the solid is connected across the cell), so the superficial velocity is the fluid flux
+    through a plane normal to the flow, integrated on a plane_points^2 grid; two planes give
+    flux_mismatch, a check on the solution and the quadrature. flux=True takes that route for
+    separate spheres too (where it must return the cell mean U: a test of it)."""
     if lattice not in PRIMITIVE:
         raise ValueError(f"lattice {lattice!r}: one of {sorted(PRIMITIVE)}")
-    a = radius_of(lattice, c)
-    if 2 * a > NEAREST[lattice] * (1 + 1e-9):
-        raise ValueError(f"{lattice} at solid fraction {c}: the spheres overlap (touching at "
-                         f"c = {PER_CELL[lattice] * 4 / 3 * math.pi * (NEAREST[lattice] / 2)**3:.6f})")
+    c_touch = PER_CELL[lattice] * 4 / 3 * math.pi * (NEAREST[lattice] / 2) ** 3
+    overlapping = c > c_touch * (1 + 1e-12)
+    if overlapping:
+        from porosph.geometry.lattice import radius_for_porosity
+        a = radius_for_porosity(lattice, 1 - c)     # exact geometry, raises beyond closure
+    else:
+        a = radius_of(lattice, c)
     G = PeriodicStokeslet(PRIMITIVE[lattice])
     ys = source_radius * a * fibonacci_sphere(n_sources)
-    xc = a * fibonacci_sphere(oversample * n_sources)
+    neighbours = _lattice_points(G.basis, 2 * a)
+    neighbours = neighbours[np.einsum("ij,ij->i", neighbours, neighbours) > 0]
+
+    def exposed(n):
+        x = a * fibonacci_sphere(n)
+        if len(neighbours):
+            d2 = ((x[:, None, :] - neighbours[None, :, :]) ** 2).sum(-1).min(1)
+            x = x[d2 > a * a * (1 + 1e-9)]
+        return x
+
+    n_c = oversample * n_sources
+    xc = exposed(n_c)
+    if overlapping:     # keep about oversample * n_sources points on the exposed part
+        xc = exposed(int(n_c * n_c / max(len(xc), 1)))
     A = G.matrix(xc, ys)
     U = np.array([1.0, 0.0, 0.0])
-    rhs = -np.tile(U, len(xc))
-    f, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    f, *_ = np.linalg.lstsq(A, -np.tile(U, len(xc)), rcond=None)
     F = f.reshape(-1, 3).sum(0)
-    K = -F[0] / (6 * math.pi * a)
-    # check points between the collocation points
-    xk = a * fibonacci_sphere(oversample * n_sources + 7)
+    xk = exposed(int(len(xc) * 1.003) + 7) if not overlapping else exposed(
+        int(n_c * n_c / max(len(xc), 1)) + 7)
     res = (G.matrix(xk, ys) @ f).reshape(-1, 3) + U
     resid = float(np.sqrt(np.mean(np.einsum("ij,ij->i", res, res))))
-    k = G.volume / (6 * math.pi * a * K)
-    return DragResult(lattice, c, float(K), float(k / (2 * a) ** 2), n_sources, resid)
+    mismatch = 0.0
+    Us = 1.0
+    if overlapping if flux is None else flux:
+        # the two planes with the widest fluid cross-section (best resolved by the grid)
+        cand = np.arange(0.0, 0.5001, 1 / 32)
+        wide = np.argsort([-_fluid_fraction(a, lattice, x0) for x0 in cand])
+        first = cand[wide[0]]
+        second = next(cand[i] for i in wide[1:] if abs(cand[i] - first) > 0.06)
+        u1, u2 = (_fluid_flux(G, ys, f, a, lattice, x0, plane_points) for x0 in (first, second))
+        Us, mismatch = 0.5 * (u1 + u2), abs((u1 - u2) / (u1 + u2)) * 2
+    # K per sphere with the superficial velocity; k = mu Us V / |F| (force balance F = G V)
+    K = -F[0] / (6 * math.pi * a * Us)
+    k = Us * G.volume / -F[0]
+    return DragResult(lattice, c, float(K), float(k / (2 * a) ** 2), n_sources, resid,
+                      float(mismatch))
