@@ -37,19 +37,16 @@ def touching(lat):
 
 
 def points(lat):
-    """Solid fractions: first Zick & Homsy's SC grid (the check) and the porosities of
-    benchmarks/validate_lattices.py, touching and consolidated; then a grid from dilute to
-    touching for the reference curves of the plot."""
+    """Solid fractions: Zick & Homsy's SC grid (the check) and the porosities of
+    benchmarks/validate_lattices.py, touching and consolidated included."""
     zh = [0.027, 0.064, 0.125, 0.216, 0.343, 0.45]
     val = {"sc": [0.55, 0.657, 0.784, 0.875, 0.95], "bcc": [0.45, 0.6, 0.75, 0.875, 0.95],
            "fcc": [0.4, 0.55, 0.7, 0.85, 0.95]}
     consolidated = {"sc": [0.25, 0.1], "bcc": [0.15, 0.05], "fcc": [0.15, 0.08]}
-    first = {round(1 - p, 10) for p in val[lat] + consolidated[lat]} | {touching(lat)}
+    cs = {round(1 - p, 10) for p in val[lat] + consolidated[lat]} | {touching(lat)}
     if lat == "sc":
-        first |= set(zh)
-    curve = {c for c in (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
-             if c < touching(lat) - 0.01} - first
-    return sorted(first), sorted(curve)
+        cs |= set(zh)
+    return sorted(cs)
 
 
 def key(lat, c):
@@ -123,7 +120,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     from porosph.reference.periodic_stokes import sphere_lattice_drag
     pts = load()
-    todo = [(lat, c) for part in (0, 1) for lat in args.lattices for c in points(lat)[part]]
+    todo = [(lat, c) for lat in args.lattices for c in points(lat)]
     for lat, c in todo:
         if key(lat, c) in pts and not args.redo:
             continue

@@ -251,7 +251,9 @@ def summarise(rows, resolutions):
             if not ok:
                 continue
             fine = ok[-1]
-            ent = {"lattice": lat, "porosity": phi, "overlapping": fine["overlapping"],
+            # (runs before the touching-radius fix flagged BCC touching as overlapping)
+            ent = {"lattice": lat, "porosity": phi,
+                   "overlapping": fine["overlapping"] and phi < TOUCHING[lat] - 1e-9,
                    "diameter": fine["diameter"], "resolution": fine["resolution"],
                    "k": fine["k"], "k_over_d2": fine["k_over_d2"],
                    "converged": all(x.get("converged", True) for x in ok),
@@ -265,7 +267,11 @@ def summarise(rows, resolutions):
                                                   [x["k"] for x in ok])
                 ent.update({"k_richardson": kinf, "order": p, "order_fitted": fitted,
                             "richardson_error": err})
+            # hydraulic radius (pore volume over wetted area, Carman 1937) in units of L
+            from porosph.geometry.lattice import surface_area_in_cell
+            ent["hydraulic_radius"] = phi / surface_area_in_cell(lat, fine["radius"] / 1e-3)
             if ent["reference"]:
+                ent["errors_by_n"] = {x["resolution"]: x["k"] / ent["reference"] - 1 for x in ok}
                 ent["error"] = ent["k"] / ent["reference"] - 1
                 if "k_richardson" in ent:
                     ent["error_richardson"] = ent["k_richardson"] / ent["reference"] - 1
@@ -287,8 +293,8 @@ def report(rows):
              "touching rows at 40^3 include time paused for benchmarks).", "",
              "| lattice | porosity | d/L | k/d^2 at the finest N (N^3) | Richardson k/d^2 (+- est.) | "
              "order | reference k/d^2 | source | LBM k/d^2 (+- est.) | error at the finest N | error Richardson | "
-             "Kozeny-Carman k/d^2 | simulated / culled particles, s per resolution |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "Kozeny-Carman k/d^2 | R_h / dx at the finest N | simulated / culled particles, s per resolution |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for e in table:
         d2 = e["diameter"] ** 2
         rich = (f"{e['k_richardson'] / d2:.5g} +- {e['richardson_error'] / d2:.2g}"
@@ -307,11 +313,49 @@ def report(rows):
                      f"{e['k_over_d2']:.5g} ({e['resolution']}^3)"
                      f"{'' if e['converged'] else ' (not converged)'} | {rich} | {order} | {ref} | "
                      f"{e.get('reference_source') or ''} | {lbm} | {err} | {errr} | "
-                     f"{e['kozeny_carman'] / d2:.4g} | {cost} |")
+                     f"{e['kozeny_carman'] / d2:.4g} | {e['hydraulic_radius'] * e['resolution']:.2f} | "
+                     f"{cost} |")
     lines += ["", "![k/d^2 against porosity](lattices.png)", ""] + boundary_table(rows, table)
+    lines += ["## Error against the resolution of the pores", "",
+              "Every run with a reference, its error against the hydraulic radius R_h (pore "
+              "volume over wetted area, Carman 1937) in particle spacings: the lattices and "
+              "porosities fall on one band, so what sets the error at a given N^3 is how many "
+              "particles span the pores, not the lattice.", "",
+              "![error against R_h/dx](lattices_error.png)", ""]
     (OUT / "lattices.md").write_text("\n".join(lines) + "\n")
     (OUT / "lattices_summary.json").write_text(json.dumps(table, indent=2) + "\n")
     plot(table)
+    plot_error(table)
+
+
+def plot_error(table):
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    marks = {24: "^", 32: "s", 40: "o"}
+    for lat, col in {"sc": "C0", "bcc": "C1", "fcc": "C2"}.items():
+        for e in table:
+            if e["lattice"] != lat or "errors_by_n" not in e:
+                continue
+            for n, err in sorted(e["errors_by_n"].items()):
+                ax.loglog(e["hydraulic_radius"] * n, abs(err), marks.get(n, "o"), color=col,
+                          mfc=col if err > 0 else "none", ms=5)
+    for lat, col in {"sc": "C0", "bcc": "C1", "fcc": "C2"}.items():
+        ax.plot([], [], "o", color=col, label=lat.upper())
+    for n, m in marks.items():
+        ax.plot([], [], m, color="grey", label=f"{n}^3")
+    ax.axhline(0.03, color="k", lw=0.6, ls="--")
+    ax.set_xlabel("hydraulic radius R_h / dx")
+    ax.set_ylabel("|k / k_ref - 1| (filled: SPH high)")
+    ax.legend(fontsize=7, frameon=False)
+    ax.grid(True, which="both", alpha=0.25)
+    fig.tight_layout()
+    fig.savefig(OUT / "lattices_error.png", dpi=130)
+    plt.close(fig)
 
 
 def boundary_table(rows, table):

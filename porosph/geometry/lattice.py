@@ -130,6 +130,27 @@ def porosity_of(lattice: str, radius_over_cell: float) -> float:
     return 1.0 - ns * solid_volume_in_cell(lattice, radius_over_cell)
 
 
+@lru_cache(maxsize=256)
+def surface_area_in_cell(lattice: str, radius_over_cell: float, points: int = 200000) -> float:
+    """Solid-fluid interface area per cubic cell (edge 1): the part of each sphere outside its
+    neighbours, 4 pi R^2 times the fraction of a golden-spiral point set on the sphere that no
+    neighbour covers (accurate to about 1e-5; exact 4 pi R^2 per sphere up to touching)."""
+    R = radius_over_cell
+    i = np.arange(points) + 0.5
+    z = 1 - 2 * i / points
+    t = math.pi * (1 + math.sqrt(5)) * i
+    u = np.stack([np.sqrt(1 - z * z) * np.cos(t), np.sqrt(1 - z * z) * np.sin(t), z], -1)
+    basis = np.asarray(BASIS[lattice], float)
+    shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    cen = (basis[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+    dist = np.linalg.norm(cen, axis=1)
+    cen = cen[(dist > 1e-12) & (dist < 2 * R)]
+    covered = np.zeros(points, bool)
+    for c in cen:
+        covered |= ((R * u - c) ** 2).sum(1) < R * R
+    return len(basis) * 4 * math.pi * R * R * (1 - covered.mean())
+
+
 @lru_cache(maxsize=None)
 def closing_radius(lattice: str) -> float:
     """R / L at which the spheres cover every Voronoi edge at its point nearest the centre:
@@ -145,7 +166,7 @@ def closing_radius(lattice: str) -> float:
 @lru_cache(maxsize=256)
 def radius_for_porosity(lattice: str, porosity: float) -> float:
     ns = len(BASIS[lattice])
-    if 0 < 1 - porosity <= ns * 4 / 3 * math.pi * TOUCHING[lattice] ** 3:
+    if 0 < 1 - porosity <= ns * 4 / 3 * math.pi * TOUCHING[lattice] ** 3 * (1 + 1e-12):
         # separate spheres: closed form (and no quadrature or scipy import on this path)
         return (3 * (1 - porosity) / (4 * math.pi * ns)) ** (1 / 3)
     lo, hi = porosity_range(lattice)

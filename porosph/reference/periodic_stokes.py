@@ -196,15 +196,16 @@ def _fluid_flux(G, ys, f, a, lattice, x0, m):
 
 def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
                         source_radius: float = 0.7, oversample: int = 2,
-                        plane_points: int = 64, flux: bool | None = None) -> DragResult:
+                        plane_points: int | None = None, flux: bool | None = None) -> DragResult:
     """Dimensionless drag K and k/d^2 of a SC, BCC or FCC array of spheres at solid fraction
     c, by the method of fundamental solutions described above.
 
     Overlapping (consolidated) spheres, c above touching: no slip is imposed on the exposed
     part of each sphere only, and the represented field inside the solid no longer vanishes
     (the solid is connected across the cell), so the superficial velocity is the fluid flux
-    through a plane normal to the flow, integrated on a plane_points^2 grid; two planes give
-    flux_mismatch, a check on the solution and the quadrature. flux=True takes that route for
+    through a plane normal to the flow, integrated on a plane_points^2 grid (by default fine
+    enough for about 6000 points in the fluid, at least 64^2); two planes give flux_mismatch,
+    a check on the solution and the quadrature. flux=True takes that route for
     separate spheres too (where it must return the cell mean U: a test of it)."""
     if lattice not in PRIMITIVE:
         raise ValueError(f"lattice {lattice!r}: one of {sorted(PRIMITIVE)}")
@@ -247,7 +248,9 @@ def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
         wide = np.argsort([-_fluid_fraction(a, lattice, x0) for x0 in cand])
         first = cand[wide[0]]
         second = next(cand[i] for i in wide[1:] if abs(cand[i] - first) > 0.06)
-        u1, u2 = (_fluid_flux(G, ys, f, a, lattice, x0, plane_points) for x0 in (first, second))
+        m = plane_points or min(256, max(64, math.ceil(math.sqrt(
+            6000 / max(_fluid_fraction(a, lattice, second), 1e-3)))))
+        u1, u2 = (_fluid_flux(G, ys, f, a, lattice, x0, m) for x0 in (first, second))
         Us, mismatch = 0.5 * (u1 + u2), abs((u1 - u2) / (u1 + u2)) * 2
     # K per sphere with the superficial velocity; k = mu Us V / |F| (force balance F = G V)
     K = -F[0] / (6 * math.pi * a * Us)
