@@ -62,6 +62,21 @@ def test_porosity_against_monte_carlo(lattice, x_frac):
     assert abs(mc - g.porosity) < 4 * math.sqrt(g.porosity * (1 - g.porosity) / n)
 
 
+@given(st.floats(0.0, 1.0))
+@settings(max_examples=20, deadline=None)
+def test_wetted_area_against_spherical_caps(f):
+    # the exposed sphere surface per cell against the closed form while only the first shell
+    # of neighbours overlaps (its caps do not meet): 4 pi R^2 - z 2 pi R (R - D/2) per sphere
+    from porosph.geometry.lattice import surface_area_in_cell
+    for lat, z, D, n, rmax in (("sc", 6, 1.0, 1, 0.69),
+                               ("bcc", 8, math.sqrt(3) / 2, 2, 0.5),
+                               ("fcc", 12, math.sqrt(2) / 2, 4, 0.39)):
+        R = 0.2 + f * (rmax - 0.2)
+        cap = z * 2 * math.pi * R * max(R - D / 2, 0.0)
+        assert surface_area_in_cell(lat, R) == pytest.approx(n * (4 * math.pi * R * R - cap),
+                                                             rel=5e-4)
+
+
 @pytest.mark.parametrize("lattice", ["sc", "bcc", "fcc"])
 def test_radius_from_porosity_inverts(lattice):
     lo, hi = porosity_range(lattice)
