@@ -80,3 +80,20 @@ def test_consolidated_simple_cubic_against_lattice_boltzmann():
     r = sphere_lattice_drag("sc", 0.75, n_sources=300, source_radius=0.6, plane_points=64)
     assert r.flux_mismatch < 0.01
     assert r.k_over_d2 == pytest.approx(3.025e-4, rel=0.059)
+
+
+def test_committed_table_agrees_with_zick_homsy_and_is_used():
+    # porosph/reference/stokes_spheres.csv (benchmarks/stokes_reference.py) where Zick & Homsy
+    # tabulate SC, and porosph.reference hands its BCC values out as the reference
+    from porosph.reference import reference_permeability, stokes_table
+    table = stokes_table()
+    shared = [(c, K) for c, K in ZICK_HOMSY_SC.items() if ("sc", round(c, 6)) in table]
+    assert len(shared) >= 5
+    for c, K in shared:
+        assert table[("sc", round(c, 6))]["K"] == pytest.approx(K, rel=1e-3)
+    cfg = {"dimension": 3, "resolution": 16,
+           "geometry": {"type": "lattice", "lattice": "bcc", "porosity": 0.6, "cell_size": 1e-3}}
+    k, source = reference_permeability(cfg)
+    d = 2 * radius_of("bcc", 0.4) * 1e-3
+    assert "Stokes solution" in source
+    assert k == pytest.approx(table[("bcc", 0.4)]["k_over_d2"] * d * d, rel=1e-9)
