@@ -316,16 +316,44 @@ def report(rows):
                      f"{e['kozeny_carman'] / d2:.4g} | {e['hydraulic_radius'] * e['resolution']:.2f} | "
                      f"{cost} |")
     lines += ["", "![k/d^2 against porosity](lattices.png)", ""] + boundary_table(rows, table)
-    lines += ["## Error against the resolution of the pores", "",
-              "Every run with a reference, its error against the hydraulic radius R_h (pore "
-              "volume over wetted area, Carman 1937) in particle spacings: the lattices and "
-              "porosities fall on one band, so what sets the error at a given N^3 is how many "
-              "particles span the pores, not the lattice.", "",
-              "![error against R_h/dx](lattices_error.png)", ""]
+    lines += ["## Error against the resolution of the pores", ""] + error_band(table) + [
+              "", "![error against R_h/dx](lattices_error.png)", ""]
     (OUT / "lattices.md").write_text("\n".join(lines) + "\n")
     (OUT / "lattices_summary.json").write_text(json.dumps(table, indent=2) + "\n")
     plot(table)
     plot_error(table)
+
+
+def error_band(table, rh_min=4.0, rh_max=20.0):
+    """The error of every run with a reference against R_h/dx, fitted as e = C dx / R_h over
+    the runs with rh_min <= R_h/dx <= rh_max (a first-order wall error; below rh_min the pores
+    are not resolved and the error grows faster; above rh_max, high porosity, the spheres
+    span few particles and R_h is not the length that matters)."""
+    pts = [(e["hydraulic_radius"] * n, err, e["diameter"] / 1e-3 * n) for e in table
+           for n, err in e.get("errors_by_n", {}).items()]
+    fit = [(1 / x, err) for x, err, _ in pts if rh_min <= x <= rh_max]
+    if len(fit) < 3:
+        return []
+    C = sum(x * y for x, y in fit) / sum(x * x for x, _ in fit)
+    spread = max(abs(y - C * x) for x, y in fit)
+    worst = sorted((x, err) for x, err, _ in pts if x < rh_min)
+    high = [(err, d) for x, err, d in pts if x > rh_max]
+    return [f"Every run with a reference (all resolutions), its error against the hydraulic "
+            f"radius R_h (pore volume over wetted area, Carman 1937) in particle spacings. "
+            f"SC, BCC and FCC fall on one band: for {rh_min:g} <= R_h/dx <= {rh_max:g} "
+            f"({len(fit)} runs) the error is e = C dx/R_h with C = {100 * C:.1f}% (largest "
+            f"deviation from the fit {100 * spread:.1f} points), positive: a first-order wall "
+            f"error, as an effective slip. What sets the error at a given N^3 is how many "
+            f"particles span the pores, not the lattice; 3% needs R_h/dx >= {C / 0.03:.1f}. "
+            f"Below R_h/dx = {rh_min:g} the pores are not resolved and the error grows faster "
+            f"than 1/R_h"
+            + (f" ({', '.join(f'{100 * err:+.0f}% at {x:.1f}' for x, err in worst[:4])})"
+               if worst else "") + "."
+            + (f" Above R_h/dx = {rh_max:g} (high porosity) the pores are wide but the spheres "
+               f"span {min(d for _, d in high):.0f}-{max(d for _, d in high):.0f} particles, "
+               f"and the error ({100 * min(e for e, _ in high):+.1f}% to "
+               f"{100 * max(e for e, _ in high):+.1f}%) is not a function of R_h alone."
+               if high else "")]
 
 
 def plot_error(table):
@@ -349,6 +377,9 @@ def plot_error(table):
     for n, m in marks.items():
         ax.plot([], [], m, color="grey", label=f"{n}^3")
     ax.axhline(0.03, color="k", lw=0.6, ls="--")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("hydraulic radius R_h / dx")
     ax.set_ylabel("|k / k_ref - 1| (filled: SPH high)")
     ax.legend(fontsize=7, frameon=False)
