@@ -32,8 +32,11 @@ the surface integral of x (u.n), is zero: the cell mean U is the mean of the flu
 over the whole cell with the solid counted as zero. With the force per cell F = sum f_j the
 drag coefficient is K = -F.e / (6 pi mu a U) and k = V / (6 pi a K) = 2 a^2 / (9 c K).
 
-Valid for spheres that do not overlap (up to touching, where the no-slip residual and the
-convergence in the number of points say how far to trust it).
+Consolidated (overlapping) spheres, the packings of Larson & Higdon (1989, Phys. Fluids A 1,
+38), are solved the same way with no slip on the exposed part of the sphere only and the
+superficial velocity from the fluid flux through a plane (sphere_lattice_drag). Near touching
+and near pore closure the convergence in the number of points, the no-slip residual and (when
+overlapping) the mismatch of the flux between two planes say how far to trust a value.
 """
 from __future__ import annotations
 
