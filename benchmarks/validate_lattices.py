@@ -448,13 +448,13 @@ def plot(table):
                 ":", color="C0", lw=1, label="SC Sangani & Acrivos 1982")
     from porosph.reference import stokes_table
     for lat, col in colours.items():
-        pts = sorted((c, v["K"]) for (la, c), v in stokes_table().items() if la == lat)
-        if lat == "sc" or len(pts) < 2:
-            continue
-        cs = np.array([p[0] for p in pts])
-        a = (3 * cs / (4 * math.pi * {"bcc": 2, "fcc": 4}[lat])) ** (1 / 3)
-        ax.semilogy(1 - cs, [k_from_K(K, r, x) / (2 * r) ** 2 for (x, K), r in zip(pts, a)],
-                    "--", color=col, lw=1, label=f"{lat.upper()} Stokes solution here")
+        # SC: only below touching (Zick & Homsy above)
+        pts = sorted((c, v["k_over_d2"]) for (la, c), v in stokes_table().items() if la == lat
+                     and (lat != "sc" or c >= C_MAX["sc"] - 1e-6))
+        if len(pts) >= 2:
+            ax.semilogy([1 - c for c, _ in pts], [k for _, k in pts], "--", color=col, lw=1,
+                        label=f"{lat.upper()} Stokes solution here"
+                              + (" (consolidated)" if lat == "sc" else ""))
     lbm = lbm_reference()
     for lat, col in colours.items():
         sub = sorted((e for (la, _), e in lbm.items() if la == lat
