@@ -246,11 +246,16 @@ def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
     mismatch = 0.0
     Us = 1.0
     if overlapping if flux is None else flux:
-        # the two planes with the widest fluid cross-section (best resolved by the grid)
-        cand = np.arange(0.0, 0.5001, 1 / 32)
-        wide = np.argsort([-_fluid_fraction(a, lattice, x0) for x0 in cand])
+        # the two planes with the widest fluid cross-section (best resolved by the grid) that
+        # the lattice's symmetry does not map onto each other: x -> -x, and x -> x + 1/2 for
+        # BCC and FCC (the centring translations), so x0 in [0, 1/2] (SC) or [0, 1/4]
+        top = 0.5 if lattice == "sc" else 0.25
+        cand = np.linspace(0.0, top, 17)
+        frac = [_fluid_fraction(a, lattice, x0) for x0 in cand]
+        wide = np.argsort([-f for f in frac])
         first = cand[wide[0]]
-        second = next(cand[i] for i in wide[1:] if abs(cand[i] - first) > 0.06)
+        second = next((cand[i] for i in wide[1:] if abs(cand[i] - first) > top / 8
+                       and abs(frac[i] - frac[wide[0]]) > 1e-3), cand[wide[1]])
         m = plane_points or min(256, max(64, math.ceil(math.sqrt(
             6000 / max(_fluid_fraction(a, lattice, second), 1e-3)))))
         u1, u2 = (_fluid_flux(G, ys, f, a, lattice, x0, m) for x0 in (first, second))
