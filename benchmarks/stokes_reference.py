@@ -6,9 +6,11 @@ lattice (Hasimoto 1959), no slip on the sphere (porosph.reference.periodic_stoke
 column of Zick & Homsy and the Sangani & Acrivos series are the check of the method; the
 BCC/FCC values are the reference porosph's lattices are held against.
 
-Each point is solved with n and n/2 source points; the difference is its error estimate (for
-consolidated packings, where the superficial velocity is a flux integral over a plane, at
-least the mismatch between two planes).
+Each point is solved with n and n/2 source points; the difference is its error estimate. For
+consolidated packings, which converge slowly and not monotonically, with 0.6 n, 0.8 n and n,
+the estimate being the larger of their spread about n and the mismatch of the superficial
+velocity (a flux integral over a plane) between two planes. Points computed before this
+estimator (K_half in the JSON) used n/2 for all.
 Writes porosph/reference/stokes_spheres.csv (the table porosph.reference reads),
 docs/validation/stokes_reference.json and .md. Merged per point, so an interrupted run keeps
 what it finished.
@@ -68,8 +70,9 @@ def save(pts):
     meta = {"method": "periodic Stokeslets (Hasimoto 1959, Ewald-summed), method of fundamental "
                       "solutions: sources on a sphere of 0.6 a, least-squares no slip at twice as "
                       "many surface points; porosph.reference.periodic_stokes",
-            "error_estimate": "max(|K(n) - K(n/2)|, K * flux mismatch between two planes "
-                              "(consolidated only))"}
+            "error_estimate": "separate spheres: |K(n) - K(n/2)|; consolidated: max over "
+                              "0.6 n and 0.8 n of |K(n) - K(m)| and K * flux mismatch between "
+                              "two planes (points with K_half: |K(n) - K(n/2)| and the mismatch)"}
     write_atomic(OUT / "stokes_reference.json",
                  json.dumps({"meta": meta, "points": pts}, indent=1, sort_keys=True))
     rows = sorted(pts.values(), key=lambda e: (e["lattice"], e["solid_fraction"]))
@@ -92,7 +95,8 @@ def report(rows):
           "spheres: no slip on the exposed surface only, the superficial velocity from the fluid flux "
           "through the two planes normal to the flow with the widest fluid cross-section (their "
           "mismatch is shown), k = mu U V / F. Error estimate: the change from n/2 to n source "
-          "points, or the flux mismatch if larger. Residual: rms no-slip velocity on check points "
+          "points (consolidated: the spread of 0.6 n and 0.8 n about n where computed so), or the "
+          "flux mismatch if larger. Residual: rms no-slip velocity on check points "
           "between the collocation points, in units of U.", "",
           "| lattice | c | porosity | K | +- | k/d^2 | Zick & Homsy K | Sangani & Acrivos eq. 60 K "
           "| difference | sources | residual / U | flux mismatch | s |",
@@ -126,15 +130,23 @@ def main(argv=None):
             continue
         n = args.n_touching if abs(c - touching(lat)) < 1e-9 else args.n
         t = time.process_time()
-        half = sphere_lattice_drag(lat, c, n_sources=n // 2, source_radius=0.6)
+        # separate spheres converge fast: n/2 against n. Consolidated ones converge slowly and
+        # not monotonically (the fluid edge where spheres meet); n/2 can be far from converged
+        # there, so the estimate is the spread of 0.6 n and 0.8 n about n.
+        consolidated = c > touching(lat) + 1e-9
+        coarse = [int(0.6 * n), int(0.8 * n)] if consolidated else [n // 2]
+        others = [sphere_lattice_drag(lat, c, n_sources=m, source_radius=0.6) for m in coarse]
         full = sphere_lattice_drag(lat, c, n_sources=n, source_radius=0.6)
+        spread = max(abs(full.K - o.K) for o in others)
         pts[key(lat, c)] = {"lattice": lat, "solid_fraction": c, "K": full.K,
-                            "k_over_d2": full.k_over_d2, "K_half": half.K,
-                            "error_K": max(abs(full.K - half.K), full.flux_mismatch * full.K),
+                            "k_over_d2": full.k_over_d2, "K_coarser": [o.K for o in others],
+                            "n_coarser": coarse,
+                            "error_K": max(spread, full.flux_mismatch * full.K),
                             "flux_mismatch": full.flux_mismatch, "n_sources": n,
                             "residual": full.residual, "seconds": time.process_time() - t}
         save(pts)
-        print(f"{lat} c={c:.4f} K={full.K:.6g} (n/2: {half.K:.6g}) k/d2={full.k_over_d2:.5g} "
+        print(f"{lat} c={c:.4f} K={full.K:.6g} (coarser: {[round(o.K, 6) for o in others]}) "
+              f"k/d2={full.k_over_d2:.5g} "
               f"residual {full.residual:.1e}", flush=True)
     save(pts)
 
