@@ -21,9 +21,7 @@ what it finished.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import os
 import time
 from pathlib import Path
@@ -34,8 +32,8 @@ TABLE = ROOT / "porosph" / "reference" / "stokes_spheres.csv"
 
 
 def touching(lat):
-    from porosph.reference.periodic_stokes import NEAREST, PER_CELL
-    return PER_CELL[lat] * 4 / 3 * math.pi * (NEAREST[lat] / 2) ** 3
+    from porosph.reference import C_MAX
+    return C_MAX[lat]
 
 
 def points(lat):

@@ -1,13 +1,12 @@
 """The periodic-Stokeslet reference solver for sphere lattices (porosph.reference.periodic_stokes)
 against what is known independently of it."""
-import math
 
 import numpy as np
 import pytest
 
 from porosph.reference import HASIMOTO_B, ZICK_HOMSY_SC, spheres_sc_sa
-from porosph.reference.periodic_stokes import (PRIMITIVE, PeriodicStokeslet, radius_of,
-                                               sphere_lattice_drag)
+from porosph.geometry.lattice import radius_for_porosity
+from porosph.reference.periodic_stokes import PRIMITIVE, PeriodicStokeslet, sphere_lattice_drag
 
 
 @pytest.mark.parametrize("lattice", ["sc", "bcc", "fcc"])
@@ -54,13 +53,12 @@ def test_simple_cubic_against_zick_homsy_and_sangani_acrivos():
 
 def test_permeability_identity_and_overlap_refused():
     r = sphere_lattice_drag("bcc", 0.1, n_sources=100)
-    a = radius_of("bcc", 0.1)
+    a = radius_for_porosity("bcc", 0.9)
     assert r.k_over_d2 == pytest.approx(2 * a * a / (9 * 0.1 * r.K) / (2 * a) ** 2, rel=1e-12)
     with pytest.raises(ValueError, match="reaches porosities"):     # beyond pore closure
         sphere_lattice_drag("fcc", 0.97)
     with pytest.raises(ValueError, match="lattice"):
         sphere_lattice_drag("hcp", 0.1)
-    assert radius_of("sc", math.pi / 6) == pytest.approx(0.5)
 
 
 def test_flux_route_returns_the_cell_mean_for_separate_spheres():
@@ -94,6 +92,6 @@ def test_committed_table_agrees_with_zick_homsy_and_is_used():
     cfg = {"dimension": 3, "resolution": 16,
            "geometry": {"type": "lattice", "lattice": "bcc", "porosity": 0.6, "cell_size": 1e-3}}
     k, source = reference_permeability(cfg)
-    d = 2 * radius_of("bcc", 0.4) * 1e-3
+    d = 2 * radius_for_porosity("bcc", 0.6) * 1e-3
     assert "Stokes solution" in source
     assert k == pytest.approx(table[("bcc", 0.4)]["k_over_d2"] * d * d, rel=1e-9)

@@ -130,6 +130,13 @@ def porosity_of(lattice: str, radius_over_cell: float) -> float:
     return 1.0 - ns * solid_volume_in_cell(lattice, radius_over_cell)
 
 
+def centres_around_cell(lattice: str) -> np.ndarray:
+    """Sphere centres of the cubic cell (edge 1) and of its 26 neighbour cells."""
+    basis = np.asarray(BASIS[lattice], float)
+    shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return (basis[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+
+
 @lru_cache(maxsize=256)
 def surface_area_in_cell(lattice: str, radius_over_cell: float, points: int = 200000) -> float:
     """Solid-fluid interface area per cubic cell (edge 1): the part of each sphere outside its
@@ -140,15 +147,13 @@ def surface_area_in_cell(lattice: str, radius_over_cell: float, points: int = 20
     z = 1 - 2 * i / points
     t = math.pi * (1 + math.sqrt(5)) * i
     u = np.stack([np.sqrt(1 - z * z) * np.cos(t), np.sqrt(1 - z * z) * np.sin(t), z], -1)
-    basis = np.asarray(BASIS[lattice], float)
-    shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    cen = (basis[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+    cen = centres_around_cell(lattice)
     dist = np.linalg.norm(cen, axis=1)
     cen = cen[(dist > 1e-12) & (dist < 2 * R)]
     covered = np.zeros(points, bool)
     for c in cen:
         covered |= ((R * u - c) ** 2).sum(1) < R * R
-    return len(basis) * 4 * math.pi * R * R * (1 - covered.mean())
+    return len(BASIS[lattice]) * 4 * math.pi * R * R * (1 - covered.mean())
 
 
 @lru_cache(maxsize=None)

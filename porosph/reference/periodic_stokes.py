@@ -46,6 +46,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import erfc
 
+from porosph.geometry.lattice import centres_around_cell, radius_for_porosity
+
 #: Primitive lattice vectors of the cubic lattices with a cubic cell of edge 1 (one sphere per
 #: primitive cell; Kittel, Introduction to Solid State Physics, ch. 1).
 PRIMITIVE = {
@@ -53,17 +55,6 @@ PRIMITIVE = {
     "bcc": 0.5 * np.array([[-1.0, 1, 1], [1, -1, 1], [1, 1, -1]]),
     "fcc": 0.5 * np.array([[0.0, 1, 1], [1, 0, 1], [1, 1, 0]]),
 }
-#: Spheres per cubic cell.
-PER_CELL = {"sc": 1, "bcc": 2, "fcc": 4}
-#: Nearest-neighbour distance in units of the cubic cell edge (touching at 2 a = this).
-NEAREST = {"sc": 1.0, "bcc": math.sqrt(3) / 2, "fcc": math.sqrt(2) / 2}
-
-
-def radius_of(lattice: str, c: float) -> float:
-    """Sphere radius (cubic cell edge 1) at solid fraction c."""
-    return (3 * c / (4 * math.pi * PER_CELL[lattice])) ** (1 / 3)
-
-
 def _lattice_points(basis: np.ndarray, rmax: float) -> np.ndarray:
     """All points n1 a1 + n2 a2 + n3 a3 within rmax of the origin."""
     # the number of steps along each basis vector that can reach rmax: rmax |b_i| / (2 pi)
@@ -165,20 +156,12 @@ class DragResult:
     flux_mismatch: float      # overlapping only: superficial velocity from two planes, relative
 
 
-def _centres(lattice: str) -> np.ndarray:
-    """Sphere centres of the cubic cell (edge 1) and their 26 neighbour images."""
-    basis = {"sc": [[0, 0, 0]], "bcc": [[0, 0, 0], [0.5, 0.5, 0.5]],
-             "fcc": [[0, 0, 0], [0, 0.5, 0.5], [0.5, 0, 0.5], [0.5, 0.5, 0]]}[lattice]
-    shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    return (np.asarray(basis, float)[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
-
-
 def _plane_fluid(a, lattice, x0, m):
     """Midpoints of an m x m grid on the plane x = x0 of the cubic cell that lie in the fluid."""
     t = (np.arange(m) + 0.5) / m
     yy, zz = np.meshgrid(t, t, indexing="ij")
     pts = np.stack([np.full(yy.size, x0), yy.ravel(), zz.ravel()], -1)
-    cen = _centres(lattice)
+    cen = centres_around_cell(lattice)
     d2 = ((pts[:, None, :] - cen[None, :, :]) ** 2).sum(-1).min(1)
     return pts[d2 > a * a]
 
@@ -212,13 +195,9 @@ def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
     separate spheres too (where it must return the cell mean U: a test of it)."""
     if lattice not in PRIMITIVE:
         raise ValueError(f"lattice {lattice!r}: one of {sorted(PRIMITIVE)}")
-    c_touch = PER_CELL[lattice] * 4 / 3 * math.pi * (NEAREST[lattice] / 2) ** 3
-    overlapping = c > c_touch * (1 + 1e-12)
-    if overlapping:
-        from porosph.geometry.lattice import radius_for_porosity
-        a = radius_for_porosity(lattice, 1 - c)     # exact geometry, raises beyond closure
-    else:
-        a = radius_of(lattice, c)
+    from porosph.reference import C_MAX
+    overlapping = c > C_MAX[lattice] * (1 + 1e-12)
+    a = radius_for_porosity(lattice, 1 - c)     # exact geometry, refused beyond closure
     G = PeriodicStokeslet(PRIMITIVE[lattice])
     ys = source_radius * a * fibonacci_sphere(n_sources)
     neighbours = _lattice_points(G.basis, 2 * a)
@@ -231,16 +210,16 @@ def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
             x = x[d2 > a * a * (1 + 1e-9)]
         return x
 
+    # about oversample * n_sources collocation points on the exposed part of the surface
     n_c = oversample * n_sources
+    if overlapping:
+        n_c = int(n_c * n_c / max(len(exposed(n_c)), 1))
     xc = exposed(n_c)
-    if overlapping:     # keep about oversample * n_sources points on the exposed part
-        xc = exposed(int(n_c * n_c / max(len(xc), 1)))
     A = G.matrix(xc, ys)
     U = np.array([1.0, 0.0, 0.0])
     f, *_ = np.linalg.lstsq(A, -np.tile(U, len(xc)), rcond=None)
     F = f.reshape(-1, 3).sum(0)
-    xk = exposed(int(len(xc) * 1.003) + 7) if not overlapping else exposed(
-        int(n_c * n_c / max(len(xc), 1)) + 7)
+    xk = exposed(int(n_c * 1.003) + 7)          # check points between the collocation points
     res = (G.matrix(xk, ys) @ f).reshape(-1, 3) + U
     resid = float(np.sqrt(np.mean(np.einsum("ij,ij->i", res, res))))
     mismatch = 0.0
@@ -251,13 +230,12 @@ def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
         # BCC and FCC (the centring translations), so x0 in [0, 1/2] (SC) or [0, 1/4]
         top = 0.5 if lattice == "sc" else 0.25
         cand = np.linspace(0.0, top, 17)
-        frac = [_fluid_fraction(a, lattice, x0) for x0 in cand]
-        wide = np.argsort([-f for f in frac])
-        first = cand[wide[0]]
-        second = next((cand[i] for i in wide[1:] if abs(cand[i] - first) > top / 8
-                       and abs(frac[i] - frac[wide[0]]) > 1e-3), cand[wide[1]])
-        m = plane_points or min(256, max(64, math.ceil(math.sqrt(
-            6000 / max(_fluid_fraction(a, lattice, second), 1e-3)))))
+        frac = np.array([_fluid_fraction(a, lattice, x0) for x0 in cand])
+        wide = np.argsort(-frac)
+        i2 = next((i for i in wide[1:] if abs(cand[i] - cand[wide[0]]) > top / 8
+                   and abs(frac[i] - frac[wide[0]]) > 1e-3), wide[1])
+        first, second = cand[wide[0]], cand[i2]
+        m = plane_points or min(256, max(64, math.ceil(math.sqrt(6000 / max(frac[i2], 1e-3)))))
         u1, u2 = (_fluid_flux(G, ys, f, a, lattice, x0, m) for x0 in (first, second))
         Us, mismatch = 0.5 * (u1 + u2), abs((u1 - u2) / (u1 + u2)) * 2
     # K per sphere with the superficial velocity; k = mu Us V / |F| (force balance F = G V)
