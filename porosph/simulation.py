@@ -611,11 +611,16 @@ class Simulation:
                     f"run.eulerian_cell_reynolds = {rcfg['eulerian_cell_reynolds']}: central "
                     "SPH advection on fixed particles may oscillate; refine or run with "
                     "run.mode: dynamic.")
+        if not converged:
+            last = history[-1].get("relative_change") if history else None
+            res.warnings.append(
+                f"stopped at step {step} (run.max_steps {max_steps}, run.max_time "
+                f"{rcfg['max_time']}) before the steady-state criterion was met (last "
+                f"change/window {last if last is None else f'{last:.2e}'} against "
+                f"run.tolerance {rcfg['tolerance']}): the permeability is not the steady one; "
+                f"raise run.max_steps or resume from the checkpoint")
         for w in res.warnings:
             log(f"porosph: warning: {w}")
-        if not converged:
-            log(f"porosph: stopped at step {step} (max_steps {max_steps}, max_time "
-                f"{rcfg['max_time']}) before the stop criterion was met (last change/window {history[-1].get('relative_change') if history else None})")
         self.pm.hook.porosph_run_end(simulation=self, result=res)
         if self._out is not None:
             self.write_outputs(res, S)

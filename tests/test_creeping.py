@@ -115,6 +115,11 @@ def test_auto_mode_and_reynolds_warning():
                run={"mode": "creeping", "stop": "steps", "max_steps": 3000})
     res = pph.Simulation.from_config(hot).run(quiet=True)
     assert res.reynolds > 0.1 and any("creeping regime" in w for w in res.summary()["warnings"])
+    # a steady-state run cut off by max_steps says so in its summary
+    short = dict(base, run={"max_steps": 50})
+    res = pph.Simulation.from_config(short).run(quiet=True)
+    assert not res.converged
+    assert any("not the steady one" in w for w in res.summary()["warnings"])
     with pytest.raises(pph.ConfigError, match="creeping needs"):
         pph.Simulation.from_config({"dimension": 2, "geometry": {"type": "box", "size": 1e-3},
                                     "resolution": 10, "fluid": {"body_force": [1.0, 0.0]},
