@@ -77,7 +77,8 @@ def summary_markdown(study, rows, out):
 
 def permeability_vs_porosity(study, rows, out, spec):
     """k / d^2 against porosity per group (log scale), with Zick & Homsy (SC), the Sangani &
-    Acrivos SC series and Kozeny-Carman as reference lines: the seed poster's plot."""
+    Acrivos SC series, porosph's Stokes solution for BCC and FCC and Kozeny-Carman as
+    reference lines: the seed poster's plot."""
     from porosph.reference import ZICK_HOMSY_SC, kozeny_carman, spheres_sc_sa
     plt = _plt()
     group = spec.get("group")
@@ -100,6 +101,14 @@ def permeability_vs_porosity(study, rows, out, spec):
     ax.semilogy(1 - cs, [2 * r * r / (9 * x * spheres_sc_sa(x)) / (2 * r) ** 2
                          for r, x in zip(Rs, cs)], "k:", lw=1,
                 label="Sangani & Acrivos 1982 (SC series)")
+    # BCC and FCC: porosph's Stokes solution of the lattice (porosph.reference.stokes_table)
+    from porosph.reference import stokes_table
+    for lat, style in (("bcc", "-."), ("fcc", (0, (1, 1)))):
+        pts = sorted((1 - c, v["k_over_d2"]) for (la, c), v in stokes_table().items()
+                     if la == lat and 1 - c >= 0.2)
+        if len(pts) >= 2:
+            ax.semilogy(*zip(*pts), color="0.35", ls=style, lw=1,
+                        label=f"Stokes solution, {lat.upper()} (porosph.reference)")
     ax.set_xlabel("porosity")
     ax.set_ylabel("k / d^2")
     return _finish(fig, ax, out, spec, "permeability_vs_porosity.png")
