@@ -137,23 +137,35 @@ def centres_around_cell(lattice: str) -> np.ndarray:
     return (basis[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
 
 
+def golden_spiral(n: int) -> np.ndarray:
+    """n nearly uniform unit vectors (the golden-angle spiral)."""
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    t = math.pi * (1 + math.sqrt(5)) * i
+    r = np.sqrt(1 - z * z)
+    return np.stack([r * np.cos(t), r * np.sin(t), z], -1)
+
+
+def exposed_surface_points(lattice: str, radius_over_cell: float, n: int) -> np.ndarray:
+    """The points of an n-point golden spiral on the sphere at the origin (radius R / L, cell
+    edge 1) that no neighbouring sphere covers: its wetted surface."""
+    R = radius_over_cell
+    x = R * golden_spiral(n)
+    cen = centres_around_cell(lattice)
+    dist = np.linalg.norm(cen, axis=1)
+    for c in cen[(dist > 1e-12) & (dist < 2 * R)]:
+        x = x[((x - c) ** 2).sum(1) > R * R * (1 + 1e-9)]
+    return x
+
+
 @lru_cache(maxsize=256)
 def surface_area_in_cell(lattice: str, radius_over_cell: float, points: int = 200000) -> float:
     """Solid-fluid interface area per cubic cell (edge 1): the part of each sphere outside its
     neighbours, 4 pi R^2 times the fraction of a golden-spiral point set on the sphere that no
     neighbour covers (accurate to about 1e-5; exact 4 pi R^2 per sphere up to touching)."""
     R = radius_over_cell
-    i = np.arange(points) + 0.5
-    z = 1 - 2 * i / points
-    t = math.pi * (1 + math.sqrt(5)) * i
-    u = np.stack([np.sqrt(1 - z * z) * np.cos(t), np.sqrt(1 - z * z) * np.sin(t), z], -1)
-    cen = centres_around_cell(lattice)
-    dist = np.linalg.norm(cen, axis=1)
-    cen = cen[(dist > 1e-12) & (dist < 2 * R)]
-    covered = np.zeros(points, bool)
-    for c in cen:
-        covered |= ((R * u - c) ** 2).sum(1) < R * R
-    return len(BASIS[lattice]) * 4 * math.pi * R * R * (1 - covered.mean())
+    exposed = len(exposed_surface_points(lattice, R, points)) / points
+    return len(BASIS[lattice]) * 4 * math.pi * R * R * exposed
 
 
 @lru_cache(maxsize=None)

@@ -46,7 +46,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import erfc
 
-from porosph.geometry.lattice import centres_around_cell, radius_for_porosity
+from porosph.geometry.lattice import (centres_around_cell, exposed_surface_points,
+                                      golden_spiral, radius_for_porosity)
 
 #: Primitive lattice vectors of the cubic lattices with a cubic cell of edge 1 (one sphere per
 #: primitive cell; Kittel, Introduction to Solid State Physics, ch. 1).
@@ -136,15 +137,6 @@ class PeriodicStokeslet:
         return np.stack([self.matrix(p[None, :], np.zeros((1, 3))).reshape(3, 3) for p in d])
 
 
-def fibonacci_sphere(n: int) -> np.ndarray:
-    """n nearly uniform unit vectors (the golden-angle spiral)."""
-    i = np.arange(n) + 0.5
-    z = 1 - 2 * i / n
-    t = math.pi * (1 + math.sqrt(5)) * i
-    r = np.sqrt(1 - z * z)
-    return np.stack([r * np.cos(t), r * np.sin(t), z], -1)
-
-
 @dataclass
 class DragResult:
     lattice: str
@@ -199,16 +191,10 @@ def sphere_lattice_drag(lattice: str, c: float, n_sources: int = 600,
     overlapping = c > C_MAX[lattice] * (1 + 1e-12)
     a = radius_for_porosity(lattice, 1 - c)     # exact geometry, refused beyond closure
     G = PeriodicStokeslet(PRIMITIVE[lattice])
-    ys = source_radius * a * fibonacci_sphere(n_sources)
-    neighbours = _lattice_points(G.basis, 2 * a)
-    neighbours = neighbours[np.einsum("ij,ij->i", neighbours, neighbours) > 0]
+    ys = source_radius * a * golden_spiral(n_sources)
 
     def exposed(n):
-        x = a * fibonacci_sphere(n)
-        if len(neighbours):
-            d2 = ((x[:, None, :] - neighbours[None, :, :]) ** 2).sum(-1).min(1)
-            x = x[d2 > a * a * (1 + 1e-9)]
-        return x
+        return exposed_surface_points(lattice, a, n)
 
     # about oversample * n_sources collocation points on the exposed part of the surface
     n_c = oversample * n_sources
