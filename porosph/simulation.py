@@ -226,6 +226,13 @@ class Simulation:
         if mode in FIXED_MODES and not self.ns_total_solid():
             raise ConfigError(f"run.mode: {mode} needs a geometry with solid walls (a body "
                               "force in a periodic box without solid has no steady state)")
+        if self.boundary.wall_distance == "mirror" and mode not in FIXED_MODES:
+            raise ConfigError(
+                f"boundary: {self.boundary.name} interpolates at fixed mirror images, so it "
+                f"needs fixed particles (run.mode: creeping or eulerian), not run.mode: {mode}"
+                + (" (chosen by run.mode: auto from the Reynolds number)"
+                   if cfg["run"]["mode"] == "auto" else "")
+                + "; for moving particles use boundary: morris")
         self.mode = mode
         self.split_step = False          # set at run start from dt c^2 / nu
         ts = cfg["time_step"]
@@ -352,6 +359,8 @@ class Simulation:
         P0 = Params(
             xs=xs, ds=np.zeros(max(xs.shape[0], 1)),
             psol=np.full(max(xs.shape[0], 1), self.solid_pressure),
+            vsol=np.zeros((max(xs.shape[0], 1), 3)), g_ptr=np.zeros(xs.shape[0] + 1, np.int64),
+            g_idx=np.zeros(1, np.int64), g_w=np.zeros(1),
             s_start=np.zeros(ncells, np.int64), s_count=np.zeros(ncells, np.int64),
             s_order=np.zeros(max(xs.shape[0], 1), np.int64),
             lo=self._pad3(self.lo), L=self._pad3(self.L, 1.0), cs=self._pad3(cs, 1.0),
@@ -724,6 +733,13 @@ class Simulation:
         self.mod.build_cells(S0, self.P)
         if self.boundary.wall_distance == "kernel_sum" and self.ns:
             self.mod.solid_kernel_distances(S0, self.P, self.P.ds)
+        if self.boundary.wall_distance == "mirror" and self.ns:
+            from porosph.boundaries.mirror import mirror_weights
+            ptr, idx, w, bound = mirror_weights(
+                self.mod, self.P, S0.x, self.kernel, self.h, self.rc, self.scene.dim,
+                self._pad3(self.lo), self._pad3(self.L, 1.0), self.per)
+            self.P = self.P._replace(g_ptr=ptr, g_idx=idx if idx.size else self.P.g_idx,
+                                     g_w=w if w.size else self.P.g_w, ds=bound)
         ts = self.config["time_step"]
         if ts["dt"] is None:
             lam = np.zeros(self.nf)

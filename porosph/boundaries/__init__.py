@@ -7,7 +7,8 @@ the wall's tangent plane at the wall point nearest to ``a`` (Morris, Fox & Zhu 1
 ``wall_distance`` says where the distances come from: ``"geometry"`` (the geometry's signed
 distance, interpolated at the fluid particle, and the tangent plane there), ``"kernel_sum"``
 (d = kappa h (2 chi - 1) from the particles' kernel sums) or ``"none"``; models that need no
-distances never pay for computing them.
+distances never pay for computing them. ``"mirror"`` replaces beta v_a by v_a - v_B with the
+ghost velocity v_B of porosph.boundaries.mirror (the factor then only bounds the time step).
 """
 from __future__ import annotations
 
@@ -20,7 +21,8 @@ import numpy as np
 class BoundarySpec:
     name: str
     factor: object                 # jitted factor(d_fluid, d_solid, params) -> beta
-    wall_distance: str             # "none", "geometry" (signed distance) or "kernel_sum"
+    wall_distance: str             # "none", "geometry" (signed distance), "kernel_sum" or
+                                   # "mirror" (ghost velocities, porosph.boundaries.mirror)
     description: str = ""
     reference: str = ""
     params: dict = field(default_factory=dict)

@@ -25,6 +25,13 @@ def morris_factor(d_fluid, d_solid, params):
     return beta if beta < cap else cap
 
 
+@njit(cache=True, inline="always")
+def mirror_bound(d_fluid, d_solid, params):
+    # Mirror ghosts carry their own velocity (porosph.boundaries.mirror); the engine asks the
+    # factor only for the damping bound of the time step, which the setup stores as d_solid.
+    return d_solid
+
+
 def _cap_ok(v):
     return v is None or v >= 1.0
 
@@ -52,6 +59,15 @@ def porosph_boundaries():
             params={"cap": _cap(6.0, "cap beta_max on 1 + d_B/d_a (Morris used 1.5); default "
                                      "chosen by measurement, docs/choices.md"),
                     "pressure": PRESSURE},
+        ),
+        BoundarySpec(
+            "mirror", mirror_bound, wall_distance="mirror",
+            description="mirror ghosts: each solid particle carries minus the fluid velocity "
+                        "interpolated (first-order MLS) at its image across the wall, an odd "
+                        "extension of the flow; fixed-particle modes (creeping, eulerian)",
+            reference="Marrone et al. (2011) Comput. Methods Appl. Mech. Engrg. 200:1526, "
+                      "sec. 4 (fixed ghost particles); porosph.boundaries.mirror",
+            params={"pressure": PRESSURE},
         ),
         BoundarySpec(
             "holmes", morris_factor, wall_distance="kernel_sum",

@@ -56,7 +56,7 @@ def build_module(kernel, eos, boundary, integrator, dim: int, has_solids: bool,
     _, kdf, kdsrc = _ref(kernel.dfdq)
     emod, ef, esrc = _ref(eos.pressure)
     bmod, bf, bsrc = _ref(boundary.factor)
-    wall_mode = {"none": 0, "geometry": 1, "kernel_sum": 2}[boundary.wall_distance] \
+    wall_mode = {"none": 0, "geometry": 1, "kernel_sum": 2, "mirror": 3}[boundary.wall_distance] \
         if has_solids else 0
     source = TEMPLATE
     subs = {

@@ -113,6 +113,7 @@ PROLOGUE = """\
     f_order = S.order
     xs = P.xs
     ds = P.ds
+    vsol = P.vsol
     s_start = P.s_start
     s_count = P.s_count
     s_order = P.s_order
@@ -198,33 +199,71 @@ gsum += rhof[j] * (body[0] * r0 + body[1] * r1 + body[2] * r2) * w
 BETA = """
 if WALL_MODE == 1:
     beta = wall_factor(dwall, r0 * n0 + r1 * n1 + r2 * n2 - dwall, P.bnd)
-elif WALL_MODE == 2:
+elif WALL_MODE == 2 or WALL_MODE == 3:
     beta = wall_factor(dwall, ds[j], P.bnd)
 else:
     beta = wall_factor(0.0, 0.0, P.bnd)
 """
 
+# Mirror ghosts (WALL_MODE 3): solid particle j carries the velocity vsol_j = -(d_j / d')
+# v(x_j + (d_j + d') n_j), the fluid velocity interpolated (linear MLS) at its mirror image
+# across the wall, so v_i - v_j is the difference of an odd extension of the flow through the
+# wall (Marrone et al. 2011, Comput. Methods Appl. Mech. Engrg. 200, 1526, sec. 4, "fixed ghost
+# particles"); the weights are static (fixed particles) and ds_j bounds the damping.
+GHOST_VELOCITY = """
+    if WALL_MODE == 3:
+        gptr = P.g_ptr
+        gidx = P.g_idx
+        gw = P.g_w
+        vsol = P.vsol
+        for js in prange(xs.shape[0]):
+            u0 = 0.0
+            u1 = 0.0
+            u2 = 0.0
+            for kk in range(gptr[js], gptr[js + 1]):
+                k = gidx[kk]
+                w = gw[kk]
+                u0 += w * vf[k, 0]
+                u1 += w * vf[k, 1]
+                if D == 3:
+                    u2 += w * vf[k, 2]
+            vsol[js, 0] = u0
+            vsol[js, 1] = u1
+            vsol[js, 2] = u2
+"""
+
 # A static wall: v_j = 0 in the continuity equation; the boundary model's beta scales the
-# viscous velocity difference, v_ij = beta v_i (Morris et al. 1997, sec. 2.4).
+# viscous velocity difference, v_ij = beta v_i (Morris et al. 1997, sec. 2.4), or the mirror
+# model's ghost velocity forms it, v_ij = v_i - vsol_j.
 SOLID_PAIR = """
 rr = math.sqrt(rr2)
 F = fnorm * kernel_dfdq(rr * hinv) / rr
-""" + BETA + """dr += m * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
+if WALL_MODE == 3:
+    # the ghost velocity of the mirror model (GHOST_VELOCITY)
+    w0 = vi0 - vsol[j, 0]
+    w1 = vi1 - vsol[j, 1]
+    w2 = vi2 - vsol[j, 2]
+else:
+""" + _indent(BETA, 4) + """
+    w0 = beta * vi0
+    w1 = beta * vi1
+    w2 = beta * vi2
+dr += m * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
 if SOLID_PRESSURE == 1:
     fp = -m * (pi_r2 + psol[j] * inv_rho0_2) * F
 else:
     fp = -m * (pi_r2 + ps_r2) * F
-fv = m * two_mu / (rhoi * rho0) * rr2 * F / (rr2 + eta2) * beta
-a0 += fp * r0 + fv * vi0
-a1 += fp * r1 + fv * vi1
-a2 += fp * r2 + fv * vi2
+fv = m * two_mu / (rhoi * rho0) * rr2 * F / (rr2 + eta2)
+a0 += fp * r0 + fv * w0
+a1 += fp * r1 + fv * w1
+a2 += fp * r2 + fv * w2
 if ADVECT:
-    # the solid particle carries the boundary model's velocity, v_i - v_j = beta v_i (the
-    # same extrapolation the viscous term uses) and rho_j = rho0
+    # the solid particle carries the boundary model's velocity (v_i - v_j = w, the same
+    # extrapolation the viscous term uses) and rho_j = rho0
     adv = m / rho0 * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
-    a0 += adv * beta * vi0
-    a1 += adv * beta * vi1
-    a2 += adv * beta * vi2
+    a0 += adv * w0
+    a1 += adv * w1
+    a2 += adv * w2
     dr += adv * (rhoi - rho0)
 """
 
@@ -297,7 +336,7 @@ def {name}({args}):
             gsum = 0.0
 {pairs("f", ADAMI_SUM, 12, stencil=stencil)}
             psol[i] = (psum + gsum) / wsum if wsum > 0.0 else P.ps
-    for i in prange(nf):
+{GHOST_VELOCITY}    for i in prange(nf):
         xi0 = xf[i, 0]
         xi1 = xf[i, 1]
         xi2 = xf[i, 2] if D == 3 else 0.0

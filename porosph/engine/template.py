@@ -29,7 +29,8 @@ D = $DIM
 SUPPORT = $SUPPORT
 HAS_SOLIDS = $HAS_SOLIDS
 SOLID_PRESSURE = $SOLID_PRESSURE    # 0: p(rho0), 1: extrapolated from the fluid (Adami 2012)
-WALL_MODE = $WALL_MODE          # 0: none, 1: geometry (signed distance), 2: kernel sums
+WALL_MODE = $WALL_MODE          # 0: none, 1: geometry (signed distance), 2: kernel sums,
+                                # 3: mirror ghosts (static interpolation weights)
 ADVECT = $ADVECT             # Eulerian advection terms (fixed particles at finite Re)
 ZLO = -1 if D == 3 else 0
 ZHI = 2 if D == 3 else 1
@@ -193,6 +194,18 @@ def wall_distance(x0, x1, x2, P):
         g1 /= gn
         g2 /= gn
     return d, g0, g1, g2
+
+
+@njit(cache=True, parallel=True)
+def wall_distances_normals(x, P, out, normals):
+    """Signed wall distance and unit normal (into the fluid) at every point of x."""
+    for i in prange(x.shape[0]):
+        x2 = x[i, 2] if D == 3 else 0.0
+        d, g0, g1, g2 = wall_distance(x[i, 0], x[i, 1], x2, P)
+        out[i] = d
+        normals[i, 0] = g0
+        normals[i, 1] = g1
+        normals[i, 2] = g2
 
 
 @njit(cache=True, parallel=True)

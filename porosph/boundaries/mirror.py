@@ -1,0 +1,169 @@
+"""Static interpolation weights of the mirror-ghost wall model (boundary ``mirror``).
+
+Every solid particle j at depth d_j below the wall (unit normal n_j into the fluid) carries
+the ghost velocity of an odd extension of the flow through the wall,
+
+    v_j = -(d_j / d') v(x_j + (d_j + d') n_j),
+
+the fluid velocity interpolated at its mirror image (d' = d_j; Marrone et al. 2011, Comput.
+Methods Appl. Mech. Engrg. 200, 1526, sec. 4, "fixed ghost particles"; for a no-slip wall the
+odd extension is their eq. (20) with the wall at rest). Where the image would fall beyond the
+pore (a narrow throat: the wall distance there is below d'/2) d' is halved, down to d_j / 8,
+and the ratio d_j / d' carries the extrapolation (Morris et al. 1997's linear profile).
+
+The interpolation is moving least squares of first order (Liu & Liu 2003, Smoothed Particle
+Hydrodynamics, sec. 4.4; the corrected-kernel form of Bonet & Lok 1999): weights
+w_k = W_k p_0^T M^-1 p_k with p_k = (1, (x_k - x')/h) and M = sum_k W_k p_k p_k^T, exact
+for linear fields; where M is ill-conditioned (few fluid neighbours) the Shepard weights
+W_k / sum W. The particles are fixed (creeping and Eulerian modes), so the weights are
+computed once per run; per step the engine forms v_j = sum_k g_jk v_k.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from scipy.spatial import cKDTree
+
+# Condition number of the MLS moment matrix above which the Shepard weights are used.
+MLS_MAX_COND = 1e6
+
+
+@njit(cache=True)
+def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, out):
+    for j in range(xm.shape[0]):
+        a, b = ptr[j], ptr[j + 1]
+        n = b - a
+        if n == 0:
+            continue
+        M = np.zeros((dim + 1, dim + 1))
+        P = np.zeros((n, dim + 1))
+        W = np.zeros(n)
+        for t in range(n):
+            k = idx[a + t]
+            rr = 0.0
+            P[t, 0] = 1.0
+            for d in range(dim):
+                r = xf[k, d] - xm[j, d]
+                if per[d]:
+                    r -= box[d] * np.rint(r / box[d])
+                P[t, d + 1] = r / h
+                rr += r * r
+            W[t] = np.interp(np.sqrt(rr) / h, qtab, ftab)
+            for p in range(dim + 1):
+                for q in range(dim + 1):
+                    M[p, q] += W[t] * P[t, p] * P[t, q]
+        ws = W.sum()
+        shepard = n < dim + 2 or ws <= 0.0
+        if not shepard:
+            if np.linalg.cond(M) > MLS_MAX_COND:
+                shepard = True
+        if shepard:
+            for t in range(n):
+                out[a + t] = W[t] / ws if ws > 0.0 else 0.0
+            continue
+        e0 = np.zeros(dim + 1)
+        e0[0] = 1.0
+        c = np.linalg.solve(M, e0)
+        for t in range(n):
+            s = 0.0
+            for p in range(dim + 1):
+                s += c[p] * P[t, p]
+            out[a + t] = W[t] * s
+
+
+def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per, order=2):
+    """CSR weights (g_ptr, g_idx, g_w) with v_j = sum_k g_w v_k for every solid particle of
+    ``P.xs`` from the fluid at ``xf``, and per solid particle the damping bound
+    1 + max_k |g_jk| (the viscous diagonal, docs/choices.md "Time step near curved walls")."""
+    xs = P.xs
+    ns = xs.shape[0]
+    d = np.zeros(ns)
+    nrm = np.zeros((ns, 3))
+    mod.wall_distances_normals(xs, P, d, nrm)
+    depth = np.maximum(-d, 0.0)
+    nrm = nrm[:, :dim]
+    xw = xs[:, :dim] + depth[:, None] * nrm          # the wall point nearest to j
+
+    def dist(x):
+        out = np.zeros(x.shape[0])
+        mod.fluid_wall_distances(np.ascontiguousarray(x), P, out)
+        return out
+    # samples at a and 2a along the normal (a = d_j, or d_j / 2 where 2a would reach past the
+    # middle of the pore): the quadratic through the no-slip wall and the two samples,
+    # continued to -d_j, gives v_j = c1 v(a) + c2 v(2a) with r = d_j / a:
+    # c1 = -(2r + r^2), c2 = (r + r^2) / 2 (exact for v = alpha s + beta s^2)
+    a = depth.copy()
+    quad = np.zeros(ns, bool)
+    if order == 2:
+        for _ in range(2):
+            ok = (dist(xw + a[:, None] * nrm) >= 0.9 * a) & (dist(xw + 2 * a[:, None] * nrm)
+                                                             >= 1.8 * a)
+            quad |= ok
+            a = np.where(quad, a, 0.5 * a)
+        a = np.where(quad, a, depth)
+    # elsewhere the odd image, v_j = -(d_j / a) v(a), with a halved until it is in the pore
+    lin = ~quad
+    ok = np.zeros(ns, bool)
+    for _ in range(4):
+        ok = dist(xw + a[:, None] * nrm) >= 0.5 * a
+        if (ok | ~lin).all():
+            break
+        a = np.where(ok | ~lin, a, 0.5 * a)
+    r = np.where(a > 0.0, depth / np.where(a > 0.0, a, 1.0), 1.0)
+    c1 = np.where(quad, -(2 * r + r * r), np.where(ok, -r, 0.0))
+    c2 = np.where(quad, 0.5 * (r + r * r), 0.0)
+    p1, i1, w1 = _interpolation(xw + a[:, None] * nrm, xf, kernel, h, rc, dim, lo, L, per)
+    p2, i2, w2 = _interpolation(xw + 2 * a[:, None] * nrm, xf, kernel, h, rc, dim, lo, L, per)
+    n1, n2 = np.diff(p1), np.diff(p2)
+    w1 = w1 * np.repeat(c1, n1)
+    w2 = w2 * np.repeat(c2, n2)
+    counts = n1 + n2
+    ptr = np.zeros(ns + 1, np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    idx = np.zeros(int(ptr[-1]), np.int64)
+    w = np.zeros(int(ptr[-1]))
+    owner = np.repeat(np.arange(ns), n1)
+    pos1 = ptr[:-1][owner] + (np.arange(i1.size) - p1[:-1][owner])
+    idx[pos1], w[pos1] = i1, w1
+    owner2 = np.repeat(np.arange(ns), n2)
+    pos2 = ptr[:-1][owner2] + n1[owner2] + (np.arange(i2.size) - p2[:-1][owner2])
+    idx[pos2], w[pos2] = i2, w2
+    bound = np.ones(max(ns, 1))
+    if idx.size:
+        amax = np.zeros(ns)
+        np.maximum.at(amax, np.repeat(np.arange(ns), counts), np.abs(w))
+        bound[:ns] = 1.0 + amax
+    return ptr, idx, w, bound
+
+
+def _interpolation(xm, xf, kernel, h, rc, dim, lo, L, per):
+    """CSR weights of first-order MLS interpolation from the fluid at the points xm."""
+    ns = xm.shape[0]
+    box, shift = _box(L, per, dim)
+    pts = (xf[:, :dim] - lo[:dim] + shift)
+    q = xm - lo[:dim] + shift
+    for a in range(dim):
+        if per[a]:
+            pts[:, a] %= box[a]
+            q[:, a] %= box[a]
+    tree = cKDTree(pts, boxsize=box)
+    lists = tree.query_ball_point(q, r=rc * (1 - 1e-12))
+    counts = np.fromiter((len(x) for x in lists), np.int64, ns)
+    ptr = np.zeros(ns + 1, np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    idx = np.fromiter((k for x in lists for k in x), np.int64, int(ptr[-1]))
+    w = np.zeros(idx.shape[0])
+    # the kernel's f(q) tabulated (the weights need it to ~1e-8, not the engine's exactness)
+    qtab = np.linspace(0.0, kernel.support, 20001)
+    ftab = np.array([kernel.f(float(v)) for v in qtab])
+    _mls_weights(q, pts, ptr, idx, box, np.asarray(per[:dim], np.bool_), float(h),
+                 qtab, ftab, dim, w)
+    return ptr, idx, w
+
+
+def _box(L, per, dim):
+    """cKDTree box: the cell edge on periodic axes; on a closed axis a box three times the
+    edge with the points shifted into its middle, so that nothing wraps across it."""
+    box = np.array([L[a] if per[a] else 3.0 * L[a] for a in range(dim)], float)
+    shift = np.array([0.0 if per[a] else L[a] for a in range(dim)], float)
+    return box, shift
