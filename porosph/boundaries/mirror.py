@@ -167,3 +167,22 @@ def _box(L, per, dim):
     box = np.array([L[a] if per[a] else 3.0 * L[a] for a in range(dim)], float)
     shift = np.array([0.0 if per[a] else L[a] for a in range(dim)], float)
     return box, shift
+
+
+def ghost_matrix(sim):
+    """The mirror model's ghost operator of a Simulation, for analysis and tests: returns
+    (G, x_solid, x_fluid) with G a scipy.sparse CSR matrix (n_solid x n_fluid) such that the
+    solid velocities are G @ v_fluid, built exactly as a run builds it."""
+    from scipy.sparse import csr_matrix
+    if sim.boundary.wall_distance != "mirror":
+        raise ValueError(f"boundary {sim.boundary.name!r} has no ghost operator (use mirror)")
+    sim._build_engine()
+    S = sim._initial_state()
+    P = sim.P
+    sim.mod.build_cells_arrays(P.xs, P, np.zeros(P.xs.shape[0], np.int64), P.s_start,
+                               P.s_count, P.s_order)
+    sim._static_wall_data(S)
+    P = sim.P
+    ns = P.xs.shape[0]
+    G = csr_matrix((P.g_w[:P.g_ptr[-1]], P.g_idx[:P.g_ptr[-1]], P.g_ptr), shape=(ns, sim.nf))
+    return G, P.xs, S.x

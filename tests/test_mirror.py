@@ -1,0 +1,79 @@
+"""The mirror-ghost wall model (boundary ``mirror``, porosph.boundaries.mirror): its ghost
+operator continues wall profiles through the wall, it refuses moving particles, and it beats
+Morris' walls on plane Poiseuille flow (docs/choices.md, "Wall model")."""
+import numpy as np
+import pytest
+
+import porosph as pph
+from porosph.boundaries.mirror import ghost_matrix
+from porosph.config import ConfigError
+from porosph.analysis.poiseuille import series_velocity
+
+GAP, NU, F = 1e-3, 1e-6, 2e-4
+UMAX = F * GAP**2 / (8 * NU)
+
+
+def plates(res, boundary="mirror", **run):
+    return {"dimension": 2, "geometry": {"type": "plates", "gap": GAP}, "resolution": res,
+            "fluid": {"density": 1000.0, "dynamic_viscosity": 1e-3, "body_force": [F, 0.0]},
+            "kernel": "wendland_c2", "boundary": boundary,
+            "run": {"stop": "steady", "tolerance": 1e-7, "mode": "creeping", **run}}
+
+
+def cylinders(res, c=0.3):
+    return {"dimension": 2, "geometry": {"type": "cylinders", "arrangement": "square",
+                                         "solid_fraction": c, "cell_size": 0.1},
+            "resolution": res, "boundary": "mirror", "kernel": "wendland_c2",
+            "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01}}
+
+
+@pytest.mark.parametrize("alpha,beta", [(1.0, 0.0), (0.3, -2.0e3), (-2.0, 5.0e2)])
+def test_ghosts_continue_wall_profiles_exactly_on_plates(alpha, beta):
+    """On a flat wall the ghosts are the polynomial v = alpha s + beta s^2 (s the distance to
+    the wall, v = 0 on it) continued to the solid particle's depth: exact for the linear part
+    (first-order MLS) and for the quadratic part to its interpolation error, beta h^2."""
+    sim = pph.Simulation.from_config(plates(20))
+    G, xs, xf = ghost_matrix(sim)
+    g = sim.scene.geometry
+    sf, ss = g.signed_distance(xf), g.signed_distance(xs)
+    assert (ss < 0).all() and G.shape == (xs.shape[0], xf.shape[0])
+    ghost = G @ (alpha * sf + beta * sf**2)
+    exact = alpha * ss + beta * ss**2
+    h = sim.h
+    assert np.abs(ghost - exact).max() <= 1e-9 * abs(alpha) * GAP + 4 * abs(beta) * h * h
+
+
+def test_ghost_error_on_curved_walls_falls_with_resolution():
+    """Cylinders: the ghost of the signed distance s (radially linear near the wall) is -d
+    up to the interpolation error of a curved field, O(dx^2 / R)."""
+    rms = []
+    for n in (50, 100):
+        sim = pph.Simulation.from_config(cylinders(n))
+        G, xs, xf = ghost_matrix(sim)
+        g = sim.scene.geometry
+        e = G @ g.signed_distance(xf) - g.signed_distance(xs)
+        rms.append(float(np.sqrt(np.mean(e**2))) / sim.dx)
+    assert rms[0] < 0.06            # measured 0.043 dx at 50 across
+    assert rms[1] < 0.6 * rms[0]    # measured 0.022 dx at 100 across
+
+
+def test_mirror_needs_fixed_particles():
+    cfg = plates(20)
+    cfg["run"]["mode"] = "dynamic"
+    with pytest.raises(ConfigError, match=r"mirror.*run\.mode: creeping or eulerian.*dynamic"):
+        pph.Simulation.from_config(cfg)
+
+
+def test_mirror_beats_morris_on_poiseuille():
+    """Steady plane Poiseuille at 20 across (measured: mirror k -0.16%, max error 0.25% of
+    u_max; Morris k +1.29%, 0.82%)."""
+    errs = {}
+    for b in ("mirror", "morris"):
+        r = pph.Simulation.from_config(plates(20, boundary=b)).run(quiet=True)
+        assert r.converged
+        prof = np.max(np.abs(r.v_fluid[:, 0] - series_velocity(r.x_fluid[:, 1], np.inf, GAP,
+                                                                NU, F))) / UMAX
+        errs[b] = (abs(r.permeability / (GAP**2 / 12) - 1), prof)
+    assert errs["mirror"][0] < 0.004 and errs["mirror"][1] < 0.004
+    assert errs["mirror"][0] < 0.5 * errs["morris"][0]
+    assert errs["mirror"][1] < 0.5 * errs["morris"][1]
