@@ -282,6 +282,10 @@ class Simulation:
             return given
         per_window = self.window / self.dt
         n = max(per_window / 20, min(2e5 / max(self.nf, 1), per_window / 2), 10)
+        # never fewer than two samples per window: the steady test needs them (a window of
+        # under 20 steps, e.g. a dilute lattice at a coarse resolution, ran to max_steps)
+        if n > per_window / 2:
+            n = max(math.floor(per_window / 2), 1)
         return int(min(2000, round(n)))
 
     def _raise_sound_speed(self):

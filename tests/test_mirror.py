@@ -77,3 +77,16 @@ def test_mirror_beats_morris_on_poiseuille():
     assert errs["mirror"][0] < 0.004 and errs["mirror"][1] < 0.004
     assert errs["mirror"][0] < 0.5 * errs["morris"][0]
     assert errs["mirror"][1] < 0.5 * errs["morris"][1]
+
+
+def test_chunks_keep_two_samples_per_steady_window():
+    """A dilute lattice at a coarse resolution has a steady-state window of under 20 steps
+    with mirror walls (no damping bound); the chunk must still leave two samples in it, or
+    the steady test never passes (it ran to max_steps before this was fixed)."""
+    cfg = {"dimension": 3, "geometry": {"type": "lattice", "lattice": "fcc", "porosity": 0.95,
+                                        "cell_size": 1e-3},
+           "resolution": 24, "kernel": "wendland_c2", "boundary": "mirror",
+           "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01}}
+    sim = pph.Simulation.from_config(cfg)
+    assert sim.window / sim.dt < 20
+    assert sim.chunk_steps * sim.dt <= 0.5 * sim.window
