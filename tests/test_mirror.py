@@ -30,8 +30,8 @@ def cylinders(res, c=0.3):
 @pytest.mark.parametrize("alpha,beta", [(1.0, 0.0), (0.3, -2.0e3), (-2.0, 5.0e2)])
 def test_ghosts_continue_wall_profiles_exactly_on_plates(alpha, beta):
     """On a flat wall the ghosts are the polynomial v = alpha s + beta s^2 (s the distance to
-    the wall, v = 0 on it) continued to the solid particle's depth: exact for the linear part
-    (first-order MLS) and for the quadratic part to its interpolation error, beta h^2."""
+    the wall, v = 0 on it) continued to the solid particle's depth, exactly: the quadratic MLS
+    reproduces the samples and the continuation is exact for quadratics."""
     sim = pph.Simulation.from_config(plates(20))
     G, xs, xf = ghost_matrix(sim)
     g = sim.scene.geometry
@@ -39,13 +39,13 @@ def test_ghosts_continue_wall_profiles_exactly_on_plates(alpha, beta):
     assert (ss < 0).all() and G.shape == (xs.shape[0], xf.shape[0])
     ghost = G @ (alpha * sf + beta * sf**2)
     exact = alpha * ss + beta * ss**2
-    h = sim.h
-    assert np.abs(ghost - exact).max() <= 1e-9 * abs(alpha) * GAP + 4 * abs(beta) * h * h
+    scale = abs(alpha) * sim.dx + abs(beta) * sim.dx**2
+    assert np.abs(ghost - exact).max() <= 1e-8 * scale
 
 
 def test_ghost_error_on_curved_walls_falls_with_resolution():
-    """Cylinders: the ghost of the signed distance s (radially linear near the wall) is -d
-    up to the interpolation error of a curved field, O(dx^2 / R)."""
+    """Cylinders: the ghost of the signed distance s (radially linear near the wall, curved
+    along it) is -d up to the interpolation error of a curved field."""
     rms = []
     for n in (50, 100):
         sim = pph.Simulation.from_config(cylinders(n))
@@ -53,8 +53,8 @@ def test_ghost_error_on_curved_walls_falls_with_resolution():
         g = sim.scene.geometry
         e = G @ g.signed_distance(xf) - g.signed_distance(xs)
         rms.append(float(np.sqrt(np.mean(e**2))) / sim.dx)
-    assert rms[0] < 0.06            # measured 0.043 dx at 50 across
-    assert rms[1] < 0.6 * rms[0]    # measured 0.022 dx at 100 across
+    assert rms[0] < 0.003           # measured 0.0015 dx at 50 across
+    assert rms[1] < 0.5 * rms[0]    # measured 0.00044 dx at 100 across
 
 
 def test_mirror_needs_fixed_particles():

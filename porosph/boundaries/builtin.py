@@ -63,8 +63,9 @@ def porosph_boundaries():
         BoundarySpec(
             "mirror", mirror_bound, wall_distance="mirror",
             description="mirror ghosts: each solid particle carries minus the fluid velocity "
-                        "interpolated (first-order MLS) at its image across the wall, an odd "
-                        "extension of the flow; fixed-particle modes (creeping, eulerian)",
+                        "interpolated (quadratic MLS) at two images along the wall normal, "
+                        "continued through the wall as the quadratic through the no-slip wall; "
+                        "fixed-particle modes (creeping, eulerian)",
             reference="Marrone et al. (2011) Comput. Methods Appl. Mech. Engrg. 200:1526, "
                       "sec. 4 (fixed ghost particles); porosph.boundaries.mirror",
             params={"pressure": PRESSURE},

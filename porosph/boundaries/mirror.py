@@ -11,11 +11,12 @@ odd extension is their eq. (20) with the wall at rest). Where the image would fa
 pore (a narrow throat: the wall distance there is below d'/2) d' is halved, down to d_j / 8,
 and the ratio d_j / d' carries the extrapolation (Morris et al. 1997's linear profile).
 
-The interpolation is moving least squares of first order (Liu & Liu 2003, Smoothed Particle
+The interpolation is moving least squares (Liu & Liu 2003, Smoothed Particle
 Hydrodynamics, sec. 4.4; the corrected-kernel form of Bonet & Lok 1999): weights
-w_k = W_k p_0^T M^-1 p_k with p_k = (1, (x_k - x')/h) and M = sum_k W_k p_k p_k^T, exact
-for linear fields; where M is ill-conditioned (few fluid neighbours) the Shepard weights
-W_k / sum W. The particles are fixed (creeping and Eulerian modes), so the weights are
+w_k = W_k p_0^T M^-1 p_k with M = sum_k W_k p_k p_k^T and the quadratic basis
+p_k = (1, y, y y^T) of y = (x_k - x')/h, exact for quadratic fields; where M is
+ill-conditioned (few fluid neighbours, as in a narrow throat) the linear basis (1, y), then
+the Shepard weights W_k / sum W. The particles are fixed (creeping and Eulerian modes), so the weights are
 computed once per run; per step the engine forms v_j = sum_k g_jk v_k.
 """
 from __future__ import annotations
@@ -24,19 +25,53 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-# Condition number of the MLS moment matrix above which the Shepard weights are used.
+# Condition number of the MLS moment matrix above which a lower order is used.
 MLS_MAX_COND = 1e6
+# Quadratic MLS (exact for quadratic fields): the linear one biases a sample near the wall by
+# about beta rc^2 / 6 for a profile of curvature beta, which the continuation amplifies
+# (measured, FCC porosity 0.55 at 24^3: k error -5.2% linear, +0.56% quadratic).
+MLS_ORDER = 2
 
 
 @njit(cache=True)
-def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, out):
+def _solve_mls(P, W, nb):
+    """MLS weights W_k p_0^T M^-1 p_k with the first nb basis functions, or None where the
+    moment matrix is ill-conditioned (or the neighbours too few)."""
+    n = P.shape[0]
+    if n < nb + 1:
+        return None
+    M = np.zeros((nb, nb))
+    for t in range(n):
+        for p in range(nb):
+            for q in range(nb):
+                M[p, q] += W[t] * P[t, p] * P[t, q]
+    if np.linalg.cond(M) > MLS_MAX_COND:
+        return None
+    e0 = np.zeros(nb)
+    e0[0] = 1.0
+    c = np.linalg.solve(M, e0)
+    out = np.zeros(n)
+    for t in range(n):
+        s = 0.0
+        for p in range(nb):
+            s += c[p] * P[t, p]
+        out[t] = W[t] * s
+    return out
+
+
+@njit(cache=True)
+def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, order, out, used):
+    """Weights of MLS interpolation at the points xm: quadratic basis (order 2: 1, x, x x^T;
+    exact for quadratic fields), else linear, else Shepard, whichever is first well posed;
+    ``used`` records which (2, 1, 0)."""
+    nq = dim + 1 + (dim * (dim + 1)) // 2
     for j in range(xm.shape[0]):
         a, b = ptr[j], ptr[j + 1]
         n = b - a
         if n == 0:
+            used[j] = -1
             continue
-        M = np.zeros((dim + 1, dim + 1))
-        P = np.zeros((n, dim + 1))
+        P = np.zeros((n, nq))
         W = np.zeros(n)
         for t in range(n):
             k = idx[a + t]
@@ -48,27 +83,27 @@ def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, out):
                     r -= box[d] * np.rint(r / box[d])
                 P[t, d + 1] = r / h
                 rr += r * r
+            c = dim + 1
+            for d in range(dim):
+                for e in range(d, dim):
+                    P[t, c] = P[t, d + 1] * P[t, e + 1]
+                    c += 1
             W[t] = np.interp(np.sqrt(rr) / h, qtab, ftab)
-            for p in range(dim + 1):
-                for q in range(dim + 1):
-                    M[p, q] += W[t] * P[t, p] * P[t, q]
-        ws = W.sum()
-        shepard = n < dim + 2 or ws <= 0.0
-        if not shepard:
-            if np.linalg.cond(M) > MLS_MAX_COND:
-                shepard = True
-        if shepard:
+        done = False
+        for o in range(order, 0, -1):
+            nb = dim + 1 if o == 1 else nq
+            w = _solve_mls(P, W, nb)
+            if w is not None:
+                for t in range(n):
+                    out[a + t] = w[t]
+                used[j] = o
+                done = True
+                break
+        if not done:
+            ws = W.sum()
             for t in range(n):
                 out[a + t] = W[t] / ws if ws > 0.0 else 0.0
-            continue
-        e0 = np.zeros(dim + 1)
-        e0[0] = 1.0
-        c = np.linalg.solve(M, e0)
-        for t in range(n):
-            s = 0.0
-            for p in range(dim + 1):
-                s += c[p] * P[t, p]
-            out[a + t] = W[t] * s
+            used[j] = 0
 
 
 def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per, order=2):
@@ -136,8 +171,8 @@ def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per, order=2):
     return ptr, idx, w, bound
 
 
-def _interpolation(xm, xf, kernel, h, rc, dim, lo, L, per):
-    """CSR weights of first-order MLS interpolation from the fluid at the points xm."""
+def _interpolation(xm, xf, kernel, h, rc, dim, lo, L, per, order=MLS_ORDER):
+    """CSR weights of MLS interpolation (quadratic where well posed) from the fluid at xm."""
     ns = xm.shape[0]
     box, shift = _box(L, per, dim)
     pts = (xf[:, :dim] - lo[:dim] + shift)
@@ -156,8 +191,9 @@ def _interpolation(xm, xf, kernel, h, rc, dim, lo, L, per):
     # the kernel's f(q) tabulated (the weights need it to ~1e-8, not the engine's exactness)
     qtab = np.linspace(0.0, kernel.support, 20001)
     ftab = np.array([kernel.f(float(v)) for v in qtab])
+    used = np.zeros(ns, np.int64)
     _mls_weights(q, pts, ptr, idx, box, np.asarray(per[:dim], np.bool_), float(h),
-                 qtab, ftab, dim, w)
+                 qtab, ftab, dim, order, w, used)
     return ptr, idx, w
 
 
