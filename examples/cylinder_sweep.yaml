@@ -7,7 +7,7 @@ base:
   resolution: 25
   fluid: {body_force: [1.0, 0.0], reynolds: 0.01}
   kernel: wendland_c2
-  boundary: morris
+  boundary: mirror                 # the flow continued through the wall (fixed-particle modes)
   run: {stop: steady, tolerance: 1.0e-5}
 sweep:
   product:

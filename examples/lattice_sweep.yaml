@@ -12,7 +12,7 @@ base:
     body_force: [0.0, 0.0, 1.0]      # direction; the magnitude follows from reynolds
     reynolds: 0.01
   kernel: wendland_c2
-  boundary: morris
+  boundary: mirror                 # the flow continued through the wall (fixed-particle modes)
   run: {stop: steady, tolerance: 1.0e-4}
 sweep:
   product:
