@@ -1,8 +1,8 @@
 """Validation: permeability of SC, BCC and FCC sphere lattices across porosity (issue #4).
 
 For every lattice and porosity (touching and consolidated below it included) it runs a
-resolution series (default 24^3, 32^3, 40^3 particles per cubic cell, Wendland C2, Morris walls,
-creeping mode at Re = 0.01), extrapolates k(N) = k_inf + A N^-p (Richardson, order fitted from
+resolution series (default 24^3, 32^3, 40^3 particles per cubic cell, Wendland C2, mirror walls,
+creeping mode at Re = 0.01; the Morris-wall sweep of earlier sessions is kept beside it), extrapolates k(N) = k_inf + A N^-p (Richardson, order fitted from
 the three resolutions; GCI-style error estimate) and compares with Zick & Homsy (1982) /
 Sangani & Acrivos (1982) for SC, the Stokes solution computed here by their method for BCC/FCC
 (benchmarks/stokes_reference.py), the LBM peer for consolidated packings, and Kozeny-Carman.
@@ -43,7 +43,7 @@ POROSITIES = {
 }
 
 
-def case(lattice, phi, n, kernel="wendland_c2", boundary="morris"):
+def case(lattice, phi, n, kernel="wendland_c2", boundary=PRIMARY):
     return {"dimension": 3,
             "geometry": {"type": "lattice", "lattice": lattice, "porosity": float(phi),
                          "cell_size": 1e-3},
@@ -94,9 +94,9 @@ def main(argv=None):
     ap.add_argument("--lattices", nargs="*", default=["sc", "bcc", "fcc"])
     ap.add_argument("--resolutions", type=int, nargs="*", default=[24, 32, 40])
     ap.add_argument("--porosities", type=float, nargs="*", default=None)
-    ap.add_argument("--boundary", default="morris",
-                    help="boundary model (rigid: the poster's plain rigid particles, to show "
-                         "the cause of its overestimates)")
+    ap.add_argument("--boundary", default=PRIMARY,
+                    help="boundary model (morris: the earlier sweep; rigid: the poster's plain "
+                         "rigid particles, to show the cause of its overestimates)")
     ap.add_argument("--append", action="store_true")
     ap.add_argument("--json", default="lattices.json",
                     help="runs file under docs/validation (lattices_partN.json to split a sweep "

@@ -90,3 +90,20 @@ def test_chunks_keep_two_samples_per_steady_window():
     sim = pph.Simulation.from_config(cfg)
     assert sim.window / sim.dt < 20
     assert sim.chunk_steps * sim.dt <= 0.5 * sim.window
+
+
+@pytest.mark.parametrize("lattice,porosity", [("sc", 0.55), ("fcc", 0.875)])
+def test_mirror_lattice_at_16_cubed(lattice, porosity):
+    """Sphere lattices at 16^3 against the Stokes reference (Zick & Homsy for SC, the
+    periodic-Stokeslet solution for FCC). Measured: SC 0.55 +0.58%, FCC 0.875 +0.06%, where
+    Morris walls give +9.4% and +8.8%."""
+    from porosph.reference import reference_permeability
+    cfg = {"dimension": 3, "geometry": {"type": "lattice", "lattice": lattice,
+                                        "porosity": porosity, "cell_size": 1e-3},
+           "resolution": 16, "kernel": "wendland_c2", "boundary": "mirror",
+           "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01},
+           "run": {"tolerance": 1e-5}}
+    r = pph.Simulation.from_config(cfg).run(quiet=True)
+    k_ref = reference_permeability(cfg)[0]
+    assert r.converged
+    assert r.permeability == pytest.approx(k_ref, rel=0.015)
