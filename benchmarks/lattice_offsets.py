@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import porosph as pph  # noqa: E402
-from validate_lattices import case, richardson, TOUCHING  # noqa: E402
+from validate_lattices import case, richardson, ORDER, TOUCHING  # noqa: E402
 from porosph.reference import reference_permeability  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "validation"
@@ -130,7 +130,7 @@ def report(data):
                 if None in ks:
                     row.append("")
                     continue
-                kinf, p, fitted, err = richardson(ns, ks)
+                kinf, p, fitted, err = richardson(ns, ks, ORDER.get(bnd, 1.0))
                 row.append(f"{100 * (kinf / ref - 1):+.2f}% +- {100 * err / ref:.2f}% "
                            f"(p = {p:.2f}{'' if fitted else ', assumed'})")
             rich.append("| " + " | ".join(row) + " |")

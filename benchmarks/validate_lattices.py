@@ -62,17 +62,20 @@ def dilute_reference(lattice, c, a):
     return k_from_K(K, a, c), "dilute limit 1/K = 1 - b c^(1/3) + c (Hasimoto 1959)"
 
 
-def richardson(ns, ks):
+def richardson(ns, ks, p_assumed=1.0):
     """k(N) = k_inf + A N^-p through three resolutions (order p from the three when the
-    differences are monotone, p in [0.5, 4]; else p = 1 from the two finest). Error estimate:
-    Roache's grid convergence index on the finest pair, 1.25 |k2 - k3| / (r^p - 1), and at
-    least the spread between the fitted-order and first-order extrapolations."""
+    differences are monotone, p in [0.5, 4]; else the wall model's formal order p_assumed from
+    the two finest). Error estimate: Roache's grid convergence index on the finest pair,
+    1.25 |k2 - k3| / (r^p - 1), and at least the spread between the fitted-order and
+    assumed-order extrapolations; where the series is not monotone (the placement of the
+    spheres on the particle lattice scatters k by more than the resolution changes it) at
+    least the spread of the three values."""
     (n1, n2, n3), (k1, k2, k3) = ns[-3:], ks[-3:]
     r = n3 / n2
 
     def resid(p):
         return (k1 - k2) / (k2 - k3) - (n1**-p - n2**-p) / (n2**-p - n3**-p)
-    p, fitted = 1.0, False
+    p, fitted = p_assumed, False
     if (k1 - k2) * (k2 - k3) > 0:
         lo, hi = 0.5, 4.0
         if resid(lo) * resid(hi) < 0:
@@ -84,9 +87,17 @@ def richardson(ns, ks):
                     lo = mid
             p, fitted = 0.5 * (lo + hi), True
     kinf = k3 + (k3 - k2) / (r**p - 1)
-    k_first = k3 + (k3 - k2) / (r - 1)
-    err = max(1.25 * abs(k3 - k2) / (r**p - 1), abs(kinf - k_first) if fitted else 0.0)
+    k_assumed = k3 + (k3 - k2) / (r**p_assumed - 1)
+    err = max(1.25 * abs(k3 - k2) / (r**p - 1), abs(kinf - k_assumed) if fitted else 0.0)
+    if (k1 - k2) * (k2 - k3) <= 0:
+        err = max(err, max(ks[-3:]) - min(ks[-3:]))
     return kinf, p, fitted, err
+
+
+# The formal order of each wall model's error, assumed where a series does not fit one:
+# Morris walls first order (the error band of docs/validation/lattices.md), mirror walls
+# second order (exact for quadratic wall profiles; docs/choices.md, "Wall model").
+ORDER = {"morris": 1.0, "rigid": 1.0, "mirror": 2.0}
 
 
 def main(argv=None):
@@ -270,7 +281,8 @@ def summarise(rows, resolutions, boundary=PRIMARY):
             ent.update(references(lat, phi, fine["radius"], fine["diameter"], lbm))
             if len(ok) >= 3:
                 kinf, p, fitted, err = richardson([x["resolution"] for x in ok],
-                                                  [x["k"] for x in ok])
+                                                  [x["k"] for x in ok],
+                                                  ORDER.get(boundary, 1.0))
                 ent.update({"k_richardson": kinf, "order": p, "order_fitted": fitted,
                             "richardson_error": err})
             # hydraulic radius (pore volume over wetted area, Carman 1937) in units of L
@@ -300,6 +312,30 @@ def report(rows):
              "seconds of CPU time of the one-thread run where recorded (runs from session 4 "
              "on), else its wall time (two runs side by side on 2 cores; the FCC 0.4 and BCC "
              "touching rows at 40^3 include time paused for benchmarks).", "",
+             ] + points_table(table)
+    lines += ["", "![k/d^2 against porosity](lattices.png)", ""]
+    lines += wall_model_table(table, morris)
+    lines += ["## Morris walls (the earlier sweep, all porosities)", "",
+              "The same points with Morris walls (cap 6), as run in sessions 1-5; the "
+              "consolidated points below touching are in this table only where the mirror "
+              "sweep has not reached them yet.", ""] + points_table(morris) + [""]
+    lines += boundary_table(rows, morris)
+    lines += ["## Error against the resolution of the pores", ""]
+    for name, tab in ((PRIMARY, table), ("morris", morris)):
+        band = error_band(tab)
+        if band:
+            lines += [f"**{BOUNDARY_TEXT[name]}.** " + band[0], ""]
+    lines += ["![error against R_h/dx](lattices_error.png)", ""]
+    (OUT / "lattices.md").write_text("\n".join(lines) + "\n")
+    (OUT / "lattices_summary.json").write_text(json.dumps(
+        {"boundary": PRIMARY, "points": table, "morris": morris}, indent=2) + "\n")
+    plot(table)
+    plot_error(table, morris)
+
+
+def points_table(table):
+    """One row per point: k at the finest N, Richardson, references, errors, cost."""
+    lines = [
              "| lattice | porosity | d/L | k/d^2 at the finest N (N^3) | Richardson k/d^2 (+- est.) | "
              "order | reference k/d^2 | source | LBM k/d^2 (+- est.) | error at the finest N | error Richardson | "
              "Kozeny-Carman k/d^2 | R_h / dx at the finest N | simulated / culled particles, s per resolution |",
@@ -324,20 +360,7 @@ def report(rows):
                      f"{e.get('reference_source') or ''} | {lbm} | {err} | {errr} | "
                      f"{e['kozeny_carman'] / d2:.4g} | {e['hydraulic_radius'] * e['resolution']:.2f} | "
                      f"{cost} |")
-    lines += ["", "![k/d^2 against porosity](lattices.png)", ""]
-    lines += wall_model_table(table, morris)
-    lines += boundary_table(rows, morris)
-    lines += ["## Error against the resolution of the pores", ""]
-    for name, tab in ((PRIMARY, table), ("morris", morris)):
-        band = error_band(tab)
-        if band:
-            lines += [f"**{BOUNDARY_TEXT[name]}.** " + band[0], ""]
-    lines += ["![error against R_h/dx](lattices_error.png)", ""]
-    (OUT / "lattices.md").write_text("\n".join(lines) + "\n")
-    (OUT / "lattices_summary.json").write_text(json.dumps(
-        {"boundary": PRIMARY, "points": table, "morris": morris}, indent=2) + "\n")
-    plot(table)
-    plot_error(table, morris)
+    return lines
 
 
 def wall_model_table(table, morris):
