@@ -107,3 +107,19 @@ def test_mirror_lattice_at_16_cubed(lattice, porosity):
     k_ref = reference_permeability(cfg)[0]
     assert r.converged
     assert r.permeability == pytest.approx(k_ref, rel=0.015)
+
+
+@pytest.mark.slow
+def test_mirror_in_eulerian_mode_matches_navier_stokes_fem():
+    """Morris (1997) cylinder lattice at Re ~ 12, 40 across, eulerian mode with mirror walls
+    against the steady Navier-Stokes FEM of the same cell (measured +0.35%; Morris walls
+    +0.3%, tests/test_eulerian.py)."""
+    from test_eulerian import _case
+    cfg = _case(40, 1e-6, mode="eulerian")
+    cfg["boundary"] = "mirror"
+    sim = pph.Simulation.from_config(cfg)
+    fem = sim.scene.geometry.fem_reference(1e-3, 1000.0, (1e-6, 0.0), mesh_size=0.1 / 20,
+                                           inertia=True)
+    res = sim.run(quiet=True)
+    assert res.converged and res.mode == "eulerian"
+    assert abs(res.permeability / fem.permeability - 1) < 0.015
