@@ -402,6 +402,18 @@ def error_band(table, rh_min=4.0, rh_max=20.0):
     spread = max(abs(y - C * x) for x, y in fit)
     worst = sorted((x, err) for x, err, _ in pts if x < rh_min)
     high = [(err, d) for x, err, d in pts if x > rh_max]
+    below = (f" Below R_h/dx = {rh_min:g} the pores are not resolved"
+             + (f" ({', '.join(f'{100 * err:+.0f}% at {x:.1f}' for x, err in worst[:4])})"
+                if worst else "") + ".")
+    if spread >= abs(C) / rh_min:
+        ys = [y for _, y in fit]
+        rms = math.sqrt(sum(y * y for y in ys) / len(ys))
+        return [f"Every run with a reference (all resolutions), its error against the hydraulic "
+                f"radius R_h (pore volume over wetted area, Carman 1937) in particle spacings. "
+                f"For {rh_min:g} <= R_h/dx <= {rh_max:g} ({len(fit)} runs) the errors show no "
+                f"trend with R_h: they lie between {100 * min(ys):+.1f}% and "
+                f"{100 * max(ys):+.1f}% (rms {100 * rms:.1f}%), SC, BCC and FCC alike."
+                + below]
     return [f"Every run with a reference (all resolutions), its error against the hydraulic "
             f"radius R_h (pore volume over wetted area, Carman 1937) in particle spacings. "
             f"SC, BCC and FCC fall on one band: for {rh_min:g} <= R_h/dx <= {rh_max:g} "
