@@ -62,10 +62,10 @@ def porosph_boundaries():
         ),
         BoundarySpec(
             "mirror", mirror_bound, wall_distance="mirror",
-            description="mirror ghosts: each solid particle carries minus the fluid velocity "
-                        "interpolated (quadratic MLS) at two images along the wall normal, "
-                        "continued through the wall as the quadratic through the no-slip wall; "
-                        "fixed-particle modes (creeping, eulerian)",
+            description="mirror ghosts: each solid particle carries the flow continued "
+                        "through the wall, the quadratic through the no-slip wall and the "
+                        "fluid velocity sampled (quadratic MLS) at two points along its "
+                        "normal; fixed-particle modes (creeping, eulerian)",
             reference="Marrone et al. (2011) Comput. Methods Appl. Mech. Engrg. 200:1526, "
                       "sec. 4 (fixed ghost particles); porosph.boundaries.mirror",
             params={"pressure": PRESSURE},

@@ -1,15 +1,16 @@
 """Static interpolation weights of the mirror-ghost wall model (boundary ``mirror``).
 
-Every solid particle j at depth d_j below the wall (unit normal n_j into the fluid) carries
-the ghost velocity of an odd extension of the flow through the wall,
+Every solid particle j at depth d_j below the wall (unit normal n_j into the fluid, wall point
+x_w = x_j + d_j n_j) carries the flow continued through the wall: the fluid velocity is
+sampled at x_w + a n_j and x_w + 2a n_j, and the quadratic through the no-slip wall and the
+two samples, v(s) = alpha s + beta s^2, is evaluated at s = -d_j,
 
-    v_j = -(d_j / d') v(x_j + (d_j + d') n_j),
+    v_j = -(2r + r^2) v(a) + (r + r^2) / 2 v(2a),   r = d_j / a,
 
-the fluid velocity interpolated at its mirror image (d' = d_j; Marrone et al. 2011, Comput.
-Methods Appl. Mech. Engrg. 200, 1526, sec. 4, "fixed ghost particles"; for a no-slip wall the
-odd extension is their eq. (20) with the wall at rest). Where the image would fall beyond the
-pore (a narrow throat: the wall distance there is below d'/2) d' is halved, down to d_j / 8,
-and the ratio d_j / d' carries the extrapolation (Morris et al. 1997's linear profile).
+exact for any quadratic wall profile. a = d_j, or d_j / 2 where the second sample would reach
+past the middle of a narrow pore; where neither fits, the odd image v_j = -(d_j / a) v(a)
+with a halved (down to d_j / 8) until the sample is in the pore (the fixed ghost of Marrone
+et al. 2011, Comput. Methods Appl. Mech. Engrg. 200, 1526, sec. 4), else v_j = 0.
 
 The interpolation is moving least squares (Liu & Liu 2003, Smoothed Particle
 Hydrodynamics, sec. 4.4; the corrected-kernel form of Bonet & Lok 1999): weights
@@ -60,16 +61,14 @@ def _solve_mls(P, W, nb):
 
 
 @njit(cache=True)
-def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, order, out, used):
+def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, order, out):
     """Weights of MLS interpolation at the points xm: quadratic basis (order 2: 1, x, x x^T;
-    exact for quadratic fields), else linear, else Shepard, whichever is first well posed;
-    ``used`` records which (2, 1, 0)."""
+    exact for quadratic fields), else linear, else Shepard, whichever is first well posed."""
     nq = dim + 1 + (dim * (dim + 1)) // 2
     for j in range(xm.shape[0]):
         a, b = ptr[j], ptr[j + 1]
         n = b - a
         if n == 0:
-            used[j] = -1
             continue
         P = np.zeros((n, nq))
         W = np.zeros(n)
@@ -96,17 +95,15 @@ def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, order, out, use
             if w is not None:
                 for t in range(n):
                     out[a + t] = w[t]
-                used[j] = o
                 done = True
                 break
         if not done:
             ws = W.sum()
             for t in range(n):
                 out[a + t] = W[t] / ws if ws > 0.0 else 0.0
-            used[j] = 0
 
 
-def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per, order=2):
+def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per):
     """CSR weights (g_ptr, g_idx, g_w) with v_j = sum_k g_w v_k for every solid particle of
     ``P.xs`` from the fluid at ``xf``, and per solid particle the damping bound
     1 + max_k |g_jk| (the viscous diagonal, docs/choices.md "Time step near curved walls")."""
@@ -129,13 +126,12 @@ def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per, order=2):
     # c1 = -(2r + r^2), c2 = (r + r^2) / 2 (exact for v = alpha s + beta s^2)
     a = depth.copy()
     quad = np.zeros(ns, bool)
-    if order == 2:
-        for _ in range(2):
-            ok = (dist(xw + a[:, None] * nrm) >= 0.9 * a) & (dist(xw + 2 * a[:, None] * nrm)
-                                                             >= 1.8 * a)
-            quad |= ok
-            a = np.where(quad, a, 0.5 * a)
-        a = np.where(quad, a, depth)
+    for _ in range(2):
+        ok = (dist(xw + a[:, None] * nrm) >= 0.9 * a) & (dist(xw + 2 * a[:, None] * nrm)
+                                                         >= 1.8 * a)
+        quad |= ok
+        a = np.where(quad, a, 0.5 * a)
+    a = np.where(quad, a, depth)
     # elsewhere the odd image, v_j = -(d_j / a) v(a), with a halved until it is in the pore
     lin = ~quad
     ok = np.zeros(ns, bool)
@@ -191,9 +187,8 @@ def _interpolation(xm, xf, kernel, h, rc, dim, lo, L, per, order=MLS_ORDER):
     # the kernel's f(q) tabulated (the weights need it to ~1e-8, not the engine's exactness)
     qtab = np.linspace(0.0, kernel.support, 20001)
     ftab = np.array([kernel.f(float(v)) for v in qtab])
-    used = np.zeros(ns, np.int64)
     _mls_weights(q, pts, ptr, idx, box, np.asarray(per[:dim], np.bool_), float(h),
-                 qtab, ftab, dim, order, w, used)
+                 qtab, ftab, dim, order, w)
     return ptr, idx, w
 
 
