@@ -143,9 +143,15 @@ def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per):
     r = np.where(a > 0.0, depth / np.where(a > 0.0, a, 1.0), 1.0)
     c1 = np.where(quad, -(2 * r + r * r), np.where(ok, -r, 0.0))
     c2 = np.where(quad, 0.5 * (r + r * r), 0.0)
-    p1, i1, w1 = _interpolation(xw + a[:, None] * nrm, xf, kernel, h, rc, dim, lo, L, per)
-    p2, i2, w2 = _interpolation(xw + 2 * a[:, None] * nrm, xf, kernel, h, rc, dim, lo, L, per)
-    n1, n2 = np.diff(p1), np.diff(p2)
+    interp = _Interpolation(xf, kernel, h, rc, dim, lo, L, per)
+    p1, i1, w1 = interp(xw + a[:, None] * nrm)
+    # the second sample only where the quadratic uses it (elsewhere c2 = 0)
+    p2q, i2, w2 = interp((xw + 2 * a[:, None] * nrm)[quad])
+    n2 = np.zeros(ns, np.int64)
+    n2[quad] = np.diff(p2q)
+    p2 = np.zeros(ns + 1, np.int64)
+    np.cumsum(n2, out=p2[1:])
+    n1 = np.diff(p1)
     w1 = w1 * np.repeat(c1, n1)
     w2 = w2 * np.repeat(c2, n2)
     counts = n1 + n2
@@ -167,29 +173,39 @@ def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per):
     return ptr, idx, w, bound
 
 
-def _interpolation(xm, xf, kernel, h, rc, dim, lo, L, per, order=MLS_ORDER):
-    """CSR weights of MLS interpolation (quadratic where well posed) from the fluid at xm."""
-    ns = xm.shape[0]
-    box, shift = _box(L, per, dim)
-    pts = (xf[:, :dim] - lo[:dim] + shift)
-    q = xm - lo[:dim] + shift
-    for a in range(dim):
-        if per[a]:
-            pts[:, a] %= box[a]
-            q[:, a] %= box[a]
-    tree = cKDTree(pts, boxsize=box)
-    lists = tree.query_ball_point(q, r=rc * (1 - 1e-12))
-    counts = np.fromiter((len(x) for x in lists), np.int64, ns)
-    ptr = np.zeros(ns + 1, np.int64)
-    np.cumsum(counts, out=ptr[1:])
-    idx = np.fromiter((k for x in lists for k in x), np.int64, int(ptr[-1]))
-    w = np.zeros(idx.shape[0])
-    # the kernel's f(q) tabulated (the weights need it to ~1e-8, not the engine's exactness)
-    qtab = np.linspace(0.0, kernel.support, 20001)
-    ftab = np.array([kernel.f(float(v)) for v in qtab])
-    _mls_weights(q, pts, ptr, idx, box, np.asarray(per[:dim], np.bool_), float(h),
-                 qtab, ftab, dim, order, w)
-    return ptr, idx, w
+class _Interpolation:
+    """CSR weights of MLS interpolation (quadratic where well posed) from the fluid at xf, at
+    any points: the search tree and the kernel table are built once."""
+
+    def __init__(self, xf, kernel, h, rc, dim, lo, L, per, order=MLS_ORDER):
+        self.box, self.shift = _box(L, per, dim)
+        self.lo, self.dim, self.h, self.rc, self.order = lo, dim, float(h), rc, order
+        self.per = np.asarray(per[:dim], np.bool_)
+        self.pts = xf[:, :dim] - lo[:dim] + self.shift
+        for a in range(dim):
+            if per[a]:
+                self.pts[:, a] %= self.box[a]
+        self.tree = cKDTree(self.pts, boxsize=self.box)
+        # the kernel's f(q) tabulated (the weights need it to ~1e-8, not the engine's
+        # exactness)
+        self.qtab = np.linspace(0.0, kernel.support, 20001)
+        self.ftab = np.array([kernel.f(float(v)) for v in self.qtab])
+
+    def __call__(self, xm):
+        n = xm.shape[0]
+        q = xm - self.lo[:self.dim] + self.shift
+        for a in range(self.dim):
+            if self.per[a]:
+                q[:, a] %= self.box[a]
+        lists = self.tree.query_ball_point(q, r=self.rc * (1 - 1e-12)) if n else []
+        counts = np.fromiter((len(x) for x in lists), np.int64, n)
+        ptr = np.zeros(n + 1, np.int64)
+        np.cumsum(counts, out=ptr[1:])
+        idx = np.fromiter((k for x in lists for k in x), np.int64, int(ptr[-1]))
+        w = np.zeros(idx.shape[0])
+        _mls_weights(q, self.pts, ptr, idx, self.box, self.per, self.h, self.qtab, self.ftab,
+                     self.dim, self.order, w)
+        return ptr, idx, w
 
 
 def _box(L, per, dim):

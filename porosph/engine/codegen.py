@@ -205,17 +205,16 @@ else:
     beta = wall_factor(0.0, 0.0, P.bnd)
 """
 
-# Mirror ghosts (WALL_MODE 3): solid particle j carries the velocity vsol_j = -(d_j / d')
-# v(x_j + (d_j + d') n_j), the fluid velocity interpolated (linear MLS) at its mirror image
-# across the wall, so v_i - v_j is the difference of an odd extension of the flow through the
-# wall (Marrone et al. 2011, Comput. Methods Appl. Mech. Engrg. 200, 1526, sec. 4, "fixed ghost
-# particles"); the weights are static (fixed particles) and ds_j bounds the damping.
+# Mirror ghosts (WALL_MODE 3): solid particle j carries the flow continued through the wall,
+# vsol_j = sum_k g_jk v_k, the quadratic through the no-slip wall and two MLS samples along
+# its normal evaluated at its depth (porosph.boundaries.mirror, which computes the static
+# weights g; Marrone et al. 2011's fixed ghosts where only one sample fits); ds_j bounds the
+# damping.
 GHOST_VELOCITY = """
     if WALL_MODE == 3:
         gptr = P.g_ptr
         gidx = P.g_idx
         gw = P.g_w
-        vsol = P.vsol
         for js in prange(xs.shape[0]):
             u0 = 0.0
             u1 = 0.0
