@@ -472,8 +472,6 @@ class Simulation:
             log(f"porosph: started from {src}")
         tc = time.perf_counter()
         self.mod.fluid_wall_distances(S.x, self.P, np.zeros(self.nf))
-        self.mod.build_cells_arrays(self.P.xs, self.P, np.zeros(self.P.xs.shape[0], np.int64),
-                                    self.P.s_start, self.P.s_count, self.P.s_order)
         # the state is still the initial one unless resumed or started from a run: no copy
         self._static_wall_data(S if step == 0 and start_from is None else None)
         self.mod.build_cells(S, self.P)
@@ -730,10 +728,13 @@ class Simulation:
                        ssite=ssite.astype(np.int32), off=off, r=r, rr2=rr2, rr=rr, F=F, W=W)
 
     def _static_wall_data(self, S0=None):
-        """What the walls fix for the whole run, from the initial (lattice) fluid: solid depths
-        for kernel-sum models, and the time step bound by the largest viscous damping rate.
+        """What the walls fix for the whole run, from the initial (lattice) fluid: the solid
+        cell list, solid depths for kernel-sum models, mirror-ghost weights, and the time
+        step bound by the largest viscous damping rate.
         ``S0``: the initial state if the caller holds it (else one is made)."""
         S0 = S0 if S0 is not None else self._initial_state()
+        self.mod.build_cells_arrays(self.P.xs, self.P, np.zeros(self.P.xs.shape[0], np.int64),
+                                    self.P.s_start, self.P.s_count, self.P.s_order)
         self.mod.build_cells(S0, self.P)
         if self.boundary.wall_distance == "kernel_sum" and self.ns:
             self.mod.solid_kernel_distances(S0, self.P, self.P.ds)

@@ -225,9 +225,6 @@ def ghost_matrix(sim):
         raise ValueError(f"boundary {sim.boundary.name!r} has no ghost operator (use mirror)")
     sim._build_engine()
     S = sim._initial_state()
-    P = sim.P
-    sim.mod.build_cells_arrays(P.xs, P, np.zeros(P.xs.shape[0], np.int64), P.s_start,
-                               P.s_count, P.s_order)
     sim._static_wall_data(S)
     P = sim.P
     ns = P.xs.shape[0]
