@@ -439,7 +439,7 @@ def {name}({args}):
     two_mu = 2.0 * P.mu
     eta2 = P.eta2
     rho0 = P.rho0
-    w0 = whnorm * kernel_f(0.0)
+    wself = whnorm * kernel_f(0.0)      # the particle's own kernel value W(0)
     for i in prange(nf):
         pf[i] = eos_pressure(rhof[i], P.eos)
     ps_r2 = P.ps / (rho0 * rho0)
@@ -460,7 +460,7 @@ def {name}({args}):
         a1 = 0.0
         a2 = 0.0
         dr = 0.0
-        wf = w0
+        wf = wself
 {neighbours}
         af[i, 0] = a0 + body[0]
         af[i, 1] = a1 + body[1]
