@@ -23,81 +23,24 @@ from pathlib import Path
 import numpy as np
 
 import porosph as pph
-from porosph.reference import (C_MAX, HASIMOTO_B, k_from_K, kozeny_carman,
-                               reference_permeability)
+from porosph.analysis.lattice_table import summarise
+from porosph.analysis.lattices import FORMAL_ORDER as ORDER
+from porosph.analysis.lattices import TABLE_POROSITIES as POROSITIES
+from porosph.analysis.lattices import TOUCHING_POROSITY as TOUCHING
+from porosph.analysis.lattices import lattice_case as case
+from porosph.analysis.references import lattice_references, load_lbm_reference
+from porosph.analysis.richardson import richardson
+from porosph.reference import C_MAX, k_from_K, reference_permeability
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "validation"
 
-TOUCHING = {lat: 1 - C_MAX[lat] for lat in C_MAX}
 # The wall model of the main table: mirror walls (the flow continued through the wall), more
 # accurate and several times cheaper than Morris walls here (docs/choices.md, "Wall model on
 # curved walls"); the Morris-wall sweep of earlier sessions is kept beside it.
 PRIMARY = "mirror"
 BOUNDARY_TEXT = {"mirror": "mirror walls (the flow continued through the wall)",
                  "morris": "Morris walls"}
-POROSITIES = {
-    "sc": [0.1, 0.25, TOUCHING["sc"], 0.55, 0.657, 0.784, 0.875, 0.95],
-    "bcc": [0.05, 0.15, TOUCHING["bcc"], 0.45, 0.6, 0.75, 0.875, 0.95],
-    "fcc": [0.08, 0.15, TOUCHING["fcc"], 0.4, 0.55, 0.7, 0.85, 0.95],
-}
-
-
-def case(lattice, phi, n, kernel="wendland_c2", boundary=PRIMARY):
-    return {"dimension": 3,
-            "geometry": {"type": "lattice", "lattice": lattice, "porosity": float(phi),
-                         "cell_size": 1e-3},
-            "resolution": n, "kernel": kernel, "boundary": boundary,
-            "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01},
-            "run": {"tolerance": 1e-5, "progress_seconds": 1e9}}
-
-
-def dilute_reference(lattice, c, a):
-    """Leading terms of the dilute expansion, 1/K = 1 - b c^(1/3) + c (Hasimoto 1959; Sangani &
-    Acrivos 1982, eq. 60 to that order), b the lattice's Madelung-type constant: only for
-    c <= 0.06 (porosity >= 0.94), where the neglected O(c^2) terms stay below about 1%."""
-    if c > 0.06:
-        return None
-    K = 1.0 / (1.0 - HASIMOTO_B[lattice] * c ** (1 / 3) + c)
-    return k_from_K(K, a, c), "dilute limit 1/K = 1 - b c^(1/3) + c (Hasimoto 1959)"
-
-
-def richardson(ns, ks, p_assumed=1.0):
-    """k(N) = k_inf + A N^-p through three resolutions (order p from the three when the
-    differences are monotone, p in [0.5, 4]; else the wall model's formal order p_assumed from
-    the two finest). Error estimate: Roache's grid convergence index on the finest pair,
-    1.25 |k2 - k3| / (r^p - 1), and at least the spread between the fitted-order and
-    assumed-order extrapolations; where the series is not monotone (the placement of the
-    spheres on the particle lattice scatters k by more than the resolution changes it) at
-    least the spread of the three values."""
-    (n1, n2, n3), (k1, k2, k3) = ns[-3:], ks[-3:]
-    r = n3 / n2
-
-    def resid(p):
-        return (k1 - k2) / (k2 - k3) - (n1**-p - n2**-p) / (n2**-p - n3**-p)
-    p, fitted = p_assumed, False
-    if (k1 - k2) * (k2 - k3) > 0:
-        lo, hi = 0.5, 4.0
-        if resid(lo) * resid(hi) < 0:
-            for _ in range(100):
-                mid = 0.5 * (lo + hi)
-                if resid(lo) * resid(mid) <= 0:
-                    hi = mid
-                else:
-                    lo = mid
-            p, fitted = 0.5 * (lo + hi), True
-    kinf = k3 + (k3 - k2) / (r**p - 1)
-    k_assumed = k3 + (k3 - k2) / (r**p_assumed - 1)
-    err = max(1.25 * abs(k3 - k2) / (r**p - 1), abs(kinf - k_assumed) if fitted else 0.0)
-    if (k1 - k2) * (k2 - k3) <= 0:
-        err = max(err, max(ks[-3:]) - min(ks[-3:]))
-    return kinf, p, fitted, err
-
-
-# The formal order of each wall model's error, assumed where a series does not fit one:
-# Morris walls first order (the error band of docs/validation/lattices.md), mirror walls
-# second order (exact for quadratic wall profiles; docs/choices.md, "Wall model").
-ORDER = {"morris": 1.0, "rigid": 1.0, "mirror": 2.0}
 
 
 def main(argv=None):
@@ -222,85 +165,8 @@ def save(rows):
 
 
 def lbm_reference():
-    """Richardson-extrapolated lattice-Boltzmann values (benchmarks/peers/lbmpy_lattices.py,
-    interpolated bounce-back; an independent method) keyed by (lattice, porosity)."""
-    path = OUT / "lbm_lattices.json"
-    if not path.exists():
-        return {}
-    return {(e["lattice"], round(e["porosity"], 6)): e
-            for e in json.loads(path.read_text()).get("extrapolated", [])}
-
-
-def references(lat, phi, R, d, lbm):
-    """Literature first (Zick & Homsy / Sangani & Acrivos for SC), then the Stokes solution
-    computed here by their method for BCC and FCC and for SC between their values
-    (benchmarks/stokes_reference.py; their BCC/FCC columns could not be read here; the
-    Sangani & Acrivos BCC series is the check of literature_table); for
-    consolidated packings (Larson & Higdon 1989, unread) the independent LBM value with its
-    error where that error is at most 10%; otherwise none. The dilute limit and the LBM value
-    are kept beside the reference."""
-    c = 1 - phi
-    out = {"kozeny_carman": kozeny_carman(d, phi)}
-    ref = reference_permeability(case(lat, phi, 16))
-    dil = dilute_reference(lat, c, R)
-    if dil:
-        out["dilute_limit"] = dil[0]
-    e = lbm.get((lat, round(phi, 6)))
-    if e:
-        out["lbm"] = e["k_inf_over_d2"] * d * d
-        out["lbm_error"] = e["error_estimate"] * d * d
-    # an LBM value whose own error estimate exceeds 10% (unconverged near pore closure) is
-    # shown, not used as the reference (the plot draws the same ones)
-    if ref is None and e and e["error_estimate"] <= 0.1 * e["k_inf_over_d2"]:
-        ref = (out["lbm"], f"LBM here (lbmpy, interpolated bounce-back, Richardson "
-                           f"{'/'.join(map(str, e['ns'][-3:]))}^3, +-{100 * e['error_estimate'] / e['k_inf_over_d2']:.1f}%)")
-    if ref is None:
-        ref = dil                  # O(c^2) terms neglected: about 1% at c = 0.05
-    out["reference"], out["reference_source"] = (ref if ref else (None, None))
-    return out
-
-
-def summarise(rows, resolutions, boundary=PRIMARY):
-    table = []
-    lbm = lbm_reference()
-    for lat in ("sc", "bcc", "fcc"):
-        for phi in sorted({r["porosity"] for r in rows.values() if r["lattice"] == lat
-                           and r.get("boundary", "morris") == boundary}):
-            runs = [rows.get((lat, round(phi, 6), n, boundary)) for n in resolutions]
-            ok = [x for x in runs if x and "k" in x]
-            if not ok:
-                continue
-            fine = ok[-1]
-            # (runs before the touching-radius fix flagged BCC touching as overlapping)
-            ent = {"lattice": lat, "porosity": phi,
-                   "overlapping": fine["overlapping"] and phi < TOUCHING[lat] - 1e-9,
-                   "diameter": fine["diameter"], "resolution": fine["resolution"],
-                   "k": fine["k"], "k_over_d2": fine["k_over_d2"],
-                   "converged": all(x.get("converged", True) for x in ok),
-                   # the solid pressure of the runs (rows before session 8: extrapolated)
-                   "solid_pressure": sorted({x.get("solid_pressure") or "extrapolated"
-                                             for x in ok}),
-                   "cost": {n: (x["n_fluid"] + x["n_solid"], x["n_solid_culled"],
-                                x.get("cpu_s", x["wall_s"]),
-                                x.get("cfl", 0.25))
-                            for n, x in zip(resolutions, runs) if x and "k" in x}}
-            ent.update(references(lat, phi, fine["radius"], fine["diameter"], lbm))
-            if len(ok) >= 3:
-                kinf, p, fitted, err = richardson([x["resolution"] for x in ok],
-                                                  [x["k"] for x in ok],
-                                                  ORDER.get(boundary, 1.0))
-                ent.update({"k_richardson": kinf, "order": p, "order_fitted": fitted,
-                            "richardson_error": err})
-            # hydraulic radius (pore volume over wetted area, Carman 1937) in units of L
-            from porosph.geometry.lattice import surface_area_in_cell
-            ent["hydraulic_radius"] = phi / surface_area_in_cell(lat, fine["radius"] / 1e-3)
-            if ent["reference"]:
-                ent["errors_by_n"] = {x["resolution"]: x["k"] / ent["reference"] - 1 for x in ok}
-                ent["error"] = ent["k"] / ent["reference"] - 1
-                if "k_richardson" in ent:
-                    ent["error_richardson"] = ent["k_richardson"] / ent["reference"] - 1
-            table.append(ent)
-    return table
+    """The LBM peer's extrapolated values (benchmarks/peers/lbmpy_lattices.py)."""
+    return load_lbm_reference(OUT / "lbm_lattices.json")
 
 
 # The table's resolutions (the issue's 40^3 the finest); finer runs of single points are
@@ -312,9 +178,11 @@ def report(rows):
     resolutions = sorted({r["resolution"] for r in rows.values()
                           if r.get("boundary", "morris") == PRIMARY
                           and r["resolution"] in TABLE_RESOLUTIONS})
-    table = summarise(rows, resolutions)
+    lbm = lbm_reference()
+    table = summarise(rows, resolutions, PRIMARY, lbm)
     morris = summarise(rows, sorted({r["resolution"] for r in rows.values()
-                                     if r.get("boundary", "morris") == "morris"}), "morris")
+                                     if r.get("boundary", "morris") == "morris"}), "morris",
+                       lbm)
     lines = ["# Sphere lattices (generated by benchmarks/validate_lattices.py)", "",
              f"Wendland C2 (h = 1.5 dx), {BOUNDARY_TEXT[PRIMARY]}, creeping mode, Re = 0.01; "
              f"resolutions "
@@ -468,7 +336,8 @@ def beyond_table(rows):
     for lat, phi in finer:
         runs = [rows[(lat, phi, n, PRIMARY)] for n in ns_all
                 if (lat, phi, n, PRIMARY) in rows and "k" in rows[(lat, phi, n, PRIMARY)]]
-        ref = references(lat, phi, runs[-1]["radius"], runs[-1]["diameter"], lbm)["reference"]
+        ref = lattice_references(lat, phi, runs[-1]["radius"], runs[-1]["diameter"],
+                                 lbm)["reference"]
         if not ref:
             continue
         kinf, p, fitted, err = richardson([x["resolution"] for x in runs],

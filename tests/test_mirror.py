@@ -127,14 +127,11 @@ def test_mirror_in_eulerian_mode_matches_navier_stokes_fem():
 
 def test_oblique_lines_cut_the_wall_force_error_at_touching_fcc():
     """Against the continuation of the Stokes solution into the grains
-    (benchmarks/ghost_error.py): at FCC touching on 16^3 most solid particles near the contact
-    wedges have no room for the samples along their normal; without the oblique lines their
-    odd images and zero ghosts leave the wall force 25% short, with them 2.6%."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from ghost_error import wall_force_error
-    from validate_lattices import case
+    (porosph.analysis.ghost_error): at FCC touching on 16^3 most solid particles near the
+    contact wedges have no room for the samples along their normal; without the oblique lines
+    their odd images and zero ghosts leave the wall force 25% short, with them 2.6%."""
+    from porosph.analysis.ghost_error import wall_force_error
+    from porosph.analysis.lattices import lattice_case as case
     from porosph.geometry.lattice import TOUCHING, porosity_of
     from porosph.reference.periodic_stokes import LatticeFlow
     phi = porosity_of("fcc", TOUCHING["fcc"])
@@ -150,10 +147,7 @@ def test_oblique_lines_cut_the_wall_force_error_at_touching_fcc():
 def test_unstable_run_names_under_resolved_pores():
     """The diagnosis of an unstable mirror run says how under-resolved the pores are (BCC
     porosity 0.05 at 12^3: the fluid's mean wall distance under half a spacing)."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from validate_lattices import case
+    from porosph.analysis.lattices import lattice_case as case
     sim = pph.Simulation.from_config(case("bcc", 0.05, 12, boundary="mirror"))
     sim._build_engine()
     sim._static_wall_data(sim._initial_state())
@@ -168,10 +162,7 @@ def _acoustic_jacobian(boundary):
     """The linearised semi-discrete system of the fluid velocities and densities (fixed
     particles, BCC porosity 0.05 at 16^3: throats about a particle spacing wide), by finite
     differences of the engine's pass, in the energy norm |v|^2 + (c / rho0)^2 |drho|^2."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from validate_lattices import case
+    from porosph.analysis.lattices import lattice_case as case
     sim = pph.Simulation.from_config(case("bcc", 0.05, 16, boundary=boundary))
     sim._build_engine()
     S = sim._initial_state()

@@ -33,14 +33,12 @@ import itertools
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "benchmarks"))
 OUT = ROOT / "docs" / "validation" / "lbm_lattices.json"
 
 # sphere centres in units of the cubic cell edge
@@ -146,7 +144,7 @@ def permeability(lattice, porosity, n, omega=1 / 1.7, tol=1e-7, max_steps=400000
 
 def main(argv=None):
     # the porosities of validate_lattices, so that the two sweeps meet point for point
-    from validate_lattices import POROSITIES as P
+    from porosph.analysis.lattices import TABLE_POROSITIES as P
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--lattices", nargs="+", default=["sc", "bcc", "fcc"])
     ap.add_argument("--ns", nargs="+", type=int, default=[32, 48, 64])
@@ -175,7 +173,7 @@ def main(argv=None):
 
 
 def extrapolate(points):
-    from validate_lattices import richardson
+    from porosph.analysis.richardson import richardson
     out = []
     groups = {}
     for p in points:
