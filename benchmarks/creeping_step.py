@@ -10,7 +10,8 @@ inside the support. `--label` names the code measured, so a run of an older chec
     python benchmarks/creeping_step.py                       # this checkout
     PYTHONPATH=/tmp/old python benchmarks/creeping_step.py --label "before (d65336b)"
 
-Writes docs/benchmarks/creeping_step.json (merged per label) and creeping_step.md.
+Writes benchmarks/results/creeping_step.json (merged per label) and
+docs/benchmarks/creeping_step.md.
 """
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ import sys
 import time
 from pathlib import Path
 
-OUT = Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
+OUT = Path(__file__).resolve().parents[1] / "docs" / "benchmarks"      # the report
+DATA = Path(__file__).resolve().parent / "results"                    # the rows
 
 POINTS = [("sc", 0.4764), ("fcc", 0.7), ("bcc", 0.15), ("bcc", 0.05)]
 
@@ -103,11 +105,12 @@ def main(argv=None):
                 rows.append(row)
                 print(f"{lat.upper()} {phi:.4f} {n}^3 threads={th}: {row['us_per_step']:.0f} "
                       f"us/step ({row['n_fluid']} fluid, {row['n_solid']} solid)", flush=True)
-    path = OUT / "creeping_step.json"
+    path = DATA / "creeping_step.json"
     data = json.loads(path.read_text()) if path.exists() else {"runs": {}}
     data["runs"][a.label] = {"machine": platform.processor() or platform.machine(),
                              "cpus": os.cpu_count(), "python": platform.python_version(),
                              "rows": rows}
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=2) + "\n")
     os.replace(tmp, path)

@@ -9,7 +9,7 @@ screens wall models without a flow run; it does not predict the run's error.
     python benchmarks/ghost_error.py                       # FCC touching and 0.4, 24^3 and 40^3
     python benchmarks/ghost_error.py --points bcc:touching sc:touching
     python benchmarks/ghost_error.py --points fcc:0.55 --resolutions 24
-Writes docs/validation/ghost_error.json and .md.
+Writes benchmarks/results/ghost_error.json and docs/validation/ghost_error.md.
 """
 from __future__ import annotations
 
@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "validation"
+OUT = ROOT / "docs" / "validation"                     # the report
+DATA = Path(__file__).resolve().parent / "results"     # the rows
 
 
 def main(argv=None):
@@ -34,10 +35,12 @@ def main(argv=None):
                     help="lattice:porosity (or lattice:touching), separate spheres only")
     ap.add_argument("--resolutions", type=int, nargs="*", default=[24, 40])
     ap.add_argument("--sources", type=int, default=600)
-    ap.add_argument("--json", default="ghost_error.json")
+    ap.add_argument("--json", default="ghost_error.json",
+                    help="rows file under benchmarks/results (the report takes its name, .md, "
+                         "under docs/validation)")
     a = ap.parse_args(argv)
     rows = []
-    path = OUT / a.json
+    path = DATA / a.json
     if path.exists():
         rows = json.loads(path.read_text())["rows"]
     for spec in a.points:
@@ -66,6 +69,7 @@ def main(argv=None):
 
 def write(rows, path):
     from porosph.boundaries.mirror import KIND_NAMES
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps({"rows": rows}, indent=2) + "\n")
     os.replace(tmp, path)
@@ -87,9 +91,11 @@ def write(rows, path):
         lines.append(f"| {r['lattice'].upper()} | {r['porosity']:.4f} | {r['resolution']} | "
                      f"{'yes' if r['oblique'] else 'no'} | {100 * r['eps']:+.2f}% | " +
                      " | ".join(cells) + f" | {r['n_valid']} / {r['n_solid']} |")
-    tmp = path.with_suffix(".md.tmp")
+    report = OUT / path.with_suffix(".md").name
+    report.parent.mkdir(parents=True, exist_ok=True)
+    tmp = report.with_suffix(".md.tmp")
     tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path.with_suffix(".md"))
+    os.replace(tmp, report)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 For u = y^2 (exact Laplacian 2) the SPH operator of Morris et al. (1997), eq. (8), on a square
 (cubic) lattice of unit spacing gives 2 (1 + e); e depends on the kernel and h/dx but not on the
 resolution, so it is a floor under every lattice flow. Rows of a sheared flow slide past each
-other, so the script also reports e over all row offsets (2D). Writes docs/validation/
+other, so the script also reports e over all row offsets (2D). Writes benchmarks/results/
 lattice_laplacian.json and prints a table; docs/choices.md uses it to choose h/dx.
 """
 import json
@@ -58,7 +58,8 @@ def main():
                          "bias_2d_eta_0.01": e2eta, "sheared_2d_min": lo, "sheared_2d_max": hi})
             print(f"{name:<15s} {hdx:>5.2f} {100 * e2:>+7.2f}% {100 * e3:>+7.2f}% "
                   f"{100 * e2eta:>+8.2f}% [{100 * lo:+.2f}%, {100 * hi:+.2f}%]")
-    out = ROOT / "docs" / "validation" / "lattice_laplacian.json"
+    out = Path(__file__).resolve().parent / "results" / "lattice_laplacian.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=2) + "\n")
     print(f"wrote {out}")
 

@@ -5,11 +5,10 @@ surface; at a fixed N the permeability scatters with that placement, and a resol
 at one placement is not smooth in N (issue #4: BCC 0.6 with Morris walls is closer at 32^3
 than at 40^3). This runs every (lattice, porosity) at each N for K placements (the lattice
 offset drawn uniformly from the unit cell, seeded), and extrapolates the mean over the
-placements, k(N) = k_inf + A N^-p (benchmarks/validate_lattices.richardson), against the
-reference.
+placements, k(N) = k_inf + A N^-p (porosph.analysis.richardson), against the reference.
 
-Writes docs/validation/lattice_offsets.json and lattice_offsets.md (resumable: points on file
-are not rerun).
+Writes benchmarks/results/lattice_offsets.json and docs/validation/lattice_offsets.md
+(resumable: points on file are not rerun).
 
     python benchmarks/lattice_offsets.py --points sc:0.657 fcc:0.55 --resolutions 24 32 40 --offsets 4
 """
@@ -18,19 +17,24 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import porosph as pph  # noqa: E402
-from validate_lattices import case, richardson, ORDER, TOUCHING, load_runs  # noqa: E402
-from porosph.reference import reference_permeability  # noqa: E402
+import porosph as pph
+from porosph.analysis.lattices import FORMAL_ORDER as ORDER
+from porosph.analysis.lattices import TOUCHING_POROSITY as TOUCHING
+from porosph.analysis.lattices import lattice_case as case
+from porosph.analysis.lattices import lattice_key
+from porosph.analysis.richardson import richardson
+from porosph.analysis.runstore import RunStore
+from porosph.reference import reference_permeability
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "validation"
-FILE = OUT / "lattice_offsets.json"
+DATA = Path(__file__).resolve().parent / "results"
+FILE = DATA / "lattice_offsets.json"
+LATTICE_RUNS = DATA / "validate_lattices.json"
 
 
 def offsets(k, seed=2026):
@@ -70,7 +74,7 @@ def main(argv=None):
              tuple(r["offset"])) for r in data["runs"]}
     # the default placement is the run of benchmarks/validate_lattices.py (the same config,
     # deterministic): taken from its files where it is there, not run twice
-    sweep = load_runs() if not a.report_only else {}
+    sweep = RunStore(LATTICE_RUNS, lattice_key).runs if not a.report_only else {}
     if not a.report_only:
         for pt in a.points:
             lat, phi = parse_point(pt)

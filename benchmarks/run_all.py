@@ -1,5 +1,6 @@
-"""The benchmark suite in one command: every benchmark in turn, each writing its JSON and
-Markdown table into docs/benchmarks/ (run them on an otherwise idle machine: they time).
+"""The benchmark suite in one command: every benchmark in turn, each writing its Markdown
+table into docs/benchmarks/ and its JSON data into benchmarks/results/ (porosph bench: both
+into docs/benchmarks/); run them on an otherwise idle machine: they time.
 
     python benchmarks/run_all.py [--skip peers ...]
 
@@ -8,12 +9,13 @@ engine          porosph bench: particle-steps and pair interactions per second, 
                 cold and warm; warm start                          -> engine.md/json
 precision       the same cases in float32 against float64          -> engine_precision.md/json
 creeping_step   time per creeping step on sphere lattices, high porosity to pore closure
-                                                                   -> creeping_step.md/json
-steady          fewer steps to steady state against plain marching  -> steady.md/json
+                                          -> creeping_step.md, results/creeping_step.json
+steady          fewer steps to steady state against plain marching
+                                             -> steady.md, results/steady_state.json
 peers           PySPH lattice_cylinders side by side (optional: pysph installed)
-                                                                   -> peers.md/json
+                          -> peers.md, peers/results/pysph_lattice_cylinders.json
 time_to_k       wall time to 1% of Zick & Homsy against lbmpy (optional: lbmpy installed)
-                                                                   -> time_to_k.md/json
+                               -> time_to_k.md, results/time_to_permeability.json
 """
 from __future__ import annotations
 

@@ -1,36 +1,40 @@
 """Solid pressure of the mirror walls: extrapolated (Adami et al. 2012) against adjoint.
 
-``pressure: adjoint`` (the mirror default since session 8) adds to the continuity equation the
-adjoint of the extrapolated solid pressure, which keeps the linearised acoustics energy-stable
+``pressure: adjoint`` (the mirror default) adds to the continuity equation the adjoint of the
+extrapolated solid pressure, which keeps the linearised acoustics energy-stable
 (docs/choices.md, "Solid pressure"). It changes the discrete equations near every wall, so the
 permeability moves a little. This script runs the sphere-lattice points of
 benchmarks/validate_lattices.py at one resolution with ``adjoint`` and compares with the
-extrapolated-pressure run of that point on file (docs/validation/lattices*.json, rows without
-a ``solid_pressure`` key or with ``extrapolated``), running that too where it is missing.
+latest extrapolated-pressure run of that point on file (benchmarks/results/
+validate_lattices.json, current or superseded rows without a ``solid_pressure`` key or with
+``extrapolated``), running that too where there is none.
 
     python benchmarks/solid_pressure.py                          # every point at 24^3
     python benchmarks/solid_pressure.py --points fcc:0.4 --resolution 32
-Writes docs/validation/solid_pressure.json and .md.
+Writes benchmarks/results/solid_pressure.json and docs/validation/solid_pressure.md.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
+import porosph as pph
+from porosph.analysis.lattices import TABLE_POROSITIES as POROSITIES
+from porosph.analysis.lattices import TOUCHING_POROSITY as TOUCHING
+from porosph.analysis.lattices import lattice_case as case
+from porosph.analysis.lattices import lattice_key
+from porosph.analysis.runstore import RunStore
+from porosph.geometry.lattice import radius_for_porosity
+from porosph.reference import reference_permeability
+
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "validation"
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-import porosph as pph  # noqa: E402
-from validate_lattices import POROSITIES, TOUCHING, case, load_runs  # noqa: E402
-from porosph.geometry.lattice import radius_for_porosity  # noqa: E402
-from porosph.reference import reference_permeability  # noqa: E402
-
-PATH = OUT / "solid_pressure.json"
+DATA = Path(__file__).resolve().parent / "results"
+PATH = DATA / "solid_pressure.json"
+REPORT = ROOT / "docs" / "validation" / "solid_pressure.md"
+LATTICE_RUNS = DATA / "validate_lattices.json"
 
 
 def run(lat, phi, n, pressure, threads):
@@ -55,21 +59,21 @@ def main(argv=None):
     pts = ([parse_point(s) for s in a.points] if a.points else
            [(lat, phi) for lat in POROSITIES for phi in POROSITIES[lat]])
     data = json.loads(PATH.read_text()) if PATH.exists() else {"rows": []}
-    on_file = load_runs()
+    on_file = RunStore(LATTICE_RUNS, lattice_key)
     for lat, phi in pts:
         n = a.resolution
         row = next((r for r in data["rows"] if (r["lattice"], round(r["porosity"], 6),
                                                 r["resolution"]) == (lat, round(phi, 6), n)),
                    None) or {"lattice": lat, "porosity": phi, "resolution": n}
-        old = on_file.get((lat, round(phi, 6), n, "mirror"))
+        key = (lat, round(phi, 6), n, "mirror")
+        old = on_file.get(key)
         old_pressure = old.get("solid_pressure", "extrapolated") if old else None
         if old and old_pressure == "adjoint" and "k_over_d2" in old and "adjoint" not in row:
             row["adjoint"] = {k: old.get(k) for k in ("k_over_d2", "steps", "cpu_s",
                                                        "converged")}
-            old = next((r for f in sorted(OUT.glob("lattices_mirror*.json"))
-                        for r in json.loads(f.read_text())["runs"]
-                        if (r["lattice"], round(r["porosity"], 6), r["resolution"]) ==
-                        (lat, round(phi, 6), n) and r.get("solid_pressure") is None), None)
+            old = next((r for r in reversed(on_file.history(key))
+                        if r.get("solid_pressure", "extrapolated") in (None, "extrapolated")),
+                       None)
         if "extrapolated" not in row:
             if old and "unstable" in old:
                 row["extrapolated"] = {"unstable": old["unstable"]}
@@ -126,6 +130,7 @@ def line(r):
 
 def write(data):
     data["rows"].sort(key=lambda r: (r["lattice"], r["porosity"], r["resolution"]))
+    PATH.parent.mkdir(parents=True, exist_ok=True)
     tmp = PATH.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=2) + "\n")
     os.replace(tmp, PATH)
@@ -137,9 +142,10 @@ def write(data):
              "| lattice | porosity | N | extrapolated: error | steps | adjoint: error | steps | "
              "change of k |", "|---|---|---|---|---|---|---|---|"]
     lines += [line(r) for r in data["rows"]]
-    tmp = PATH.with_suffix(".md.tmp")
+    REPORT.parent.mkdir(parents=True, exist_ok=True)
+    tmp = REPORT.with_suffix(".md.tmp")
     tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, PATH.with_suffix(".md"))
+    os.replace(tmp, REPORT)
 
 
 if __name__ == "__main__":

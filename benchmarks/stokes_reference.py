@@ -13,8 +13,8 @@ the estimate being the larger of their spread about n and the mismatch of the su
 velocity (a flux integral over a plane) between two planes. Points computed before this
 estimator (K_half in the JSON) used n/2 for all.
 Writes porosph/reference/stokes_spheres.csv (the table porosph.reference reads),
-docs/validation/stokes_reference.json and .md. Merged per point, so an interrupted run keeps
-what it finished.
+benchmarks/results/stokes_reference.json and docs/validation/stokes_reference.md. Merged per
+point, so an interrupted run keeps what it finished.
 
     python benchmarks/stokes_reference.py                 # all points (about 25 min, 1 core)
     python benchmarks/stokes_reference.py --lattices fcc --n 1500
@@ -28,7 +28,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "validation"
+OUT = ROOT / "docs" / "validation"                     # the report
+DATA = Path(__file__).resolve().parent / "results"     # the points
 TABLE = ROOT / "porosph" / "reference" / "stokes_spheres.csv"
 
 
@@ -58,7 +59,7 @@ def key(lat, c):
 
 
 def load():
-    path = OUT / "stokes_reference.json"
+    path = DATA / "stokes_reference.json"
     return json.loads(path.read_text())["points"] if path.exists() else {}
 
 
@@ -75,7 +76,8 @@ def save(pts):
             "error_estimate": "separate spheres: |K(n) - K(n/2)|; consolidated: max over "
                               "0.6 n and 0.8 n of |K(n) - K(m)| and K * flux mismatch between "
                               "two planes (points with K_half: |K(n) - K(n/2)| and the mismatch)"}
-    write_atomic(OUT / "stokes_reference.json",
+    DATA.mkdir(parents=True, exist_ok=True)
+    write_atomic(DATA / "stokes_reference.json",
                  json.dumps({"meta": meta, "points": pts}, indent=1, sort_keys=True))
     rows = sorted(pts.values(), key=lambda e: (e["lattice"], e["solid_fraction"]))
     lines = ["# lattice,solid_fraction,porosity,K,k_over_d2,error_estimate_K,n_sources",

@@ -8,7 +8,8 @@
    porosph/reference); hexagonal arrays against FEM.
 3. Speed against error: wall time to steady state and permeability error, per setup.
 
-Writes docs/validation/cylinders.json and .md (and the speed-error plot).
+Writes benchmarks/results/validate_cylinders.json and docs/validation/cylinders.md (and the
+speed-error plot).
 
     python benchmarks/validate_cylinders.py                 # everything (long: about an hour)
     python benchmarks/validate_cylinders.py --resolutions 25 50 --quick
@@ -26,7 +27,8 @@ import porosph as pph
 from porosph.reference import cylinders_square_sa
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "validation"
+OUT = ROOT / "docs" / "validation"                             # the report and the plot
+DATA = Path(__file__).resolve().parent / "results" / "validate_cylinders.json"
 
 
 TOLERANCE = 1e-5
@@ -88,15 +90,15 @@ def main(argv=None):
     ap.add_argument("--tolerance", type=float, default=1e-5,
                     help="run.tolerance of the steady-state criterion (recorded per row)")
     ap.add_argument("--append", action="store_true",
-                    help="merge into the existing cylinders.json (same case keys replaced)")
+                    help="merge into the existing rows (same case keys replaced)")
     a = ap.parse_args(argv)
     global TOLERANCE
     TOLERANCE = a.tolerance
     OUT.mkdir(parents=True, exist_ok=True)
     rows = []
     old = {"morris_lattice": [], "arrays": []}
-    if a.append and (OUT / "cylinders.json").exists():
-        old = json.loads((OUT / "cylinders.json").read_text())
+    if a.append and DATA.exists():
+        old = json.loads(DATA.read_text())
     # --- 1. Morris 1997 lattice -----------------------------------------------------
     morris_rows = []
     fem = None
@@ -184,8 +186,8 @@ def save(old, morris_rows, rows):
     morris = {(r["kernel"], r["boundary"], r["resolution"]): r for r in old["morris_lattice"]}
     morris.update({(r["kernel"], r["boundary"], r["resolution"]): r for r in morris_rows})
     m, r = list(morris.values()), sorted(arrays.values(), key=lambda x: tuple(map(str, _key(x))))
-    (OUT / "cylinders.json").write_text(json.dumps({"morris_lattice": m, "arrays": r},
-                                                   indent=2) + "\n")
+    DATA.parent.mkdir(parents=True, exist_ok=True)
+    DATA.write_text(json.dumps({"morris_lattice": m, "arrays": r}, indent=2) + "\n")
     return m, r
 
 

@@ -2,15 +2,20 @@
 
 For every lattice and porosity (touching and consolidated below it included) it runs a
 resolution series (default 24^3, 32^3, 40^3 particles per cubic cell, Wendland C2, mirror walls,
-creeping mode at Re = 0.01; the Morris-wall sweep of earlier sessions is kept beside it), extrapolates k(N) = k_inf + A N^-p (Richardson, order fitted from
-the three resolutions; GCI-style error estimate) and compares with Zick & Homsy (1982) /
-Sangani & Acrivos (1982) for SC, the Stokes solution computed here by their method for BCC/FCC
-(benchmarks/stokes_reference.py), the LBM peer for consolidated packings, and Kozeny-Carman.
+creeping mode at Re = 0.01; a Morris-wall table beside it), extrapolates
+k(N) = k_inf + A N^-p (porosph.analysis.richardson: order fitted from the three resolutions,
+GCI error estimate) and compares with Zick & Homsy (1982) / Sangani & Acrivos (1982) for SC,
+the Stokes solution computed here by their method for BCC/FCC (benchmarks/stokes_reference.py),
+the LBM peer for consolidated packings, and Kozeny-Carman (porosph.analysis.references).
 
-Writes docs/validation/lattices.json, lattices.md and lattices.png; --append merges.
+Runs go to benchmarks/results/validate_lattices.json (porosph.analysis.runstore: one file,
+merged on every save, so several processes can run parts of a sweep at once); the table to
+docs/validation/lattices.md with lattices.png and lattices_error.png, its numbers to
+benchmarks/results/validate_lattices_summary.json.
 
     python benchmarks/validate_lattices.py                      # everything (about an hour)
     python benchmarks/validate_lattices.py --lattices sc --resolutions 16 24 32
+    python benchmarks/validate_lattices.py --report-only        # the table from the runs on file
 """
 from __future__ import annotations
 
@@ -29,15 +34,22 @@ from porosph.analysis.lattices import TABLE_POROSITIES as POROSITIES
 from porosph.analysis.lattices import TOUCHING_POROSITY as TOUCHING
 from porosph.analysis.lattices import lattice_case as case
 from porosph.analysis.references import lattice_references, load_lbm_reference
+from porosph.analysis.lattices import lattice_key
 from porosph.analysis.richardson import richardson
+from porosph.analysis.runstore import RunStore
 from porosph.reference import C_MAX, k_from_K, reference_permeability
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "validation"
+OUT = ROOT / "docs" / "validation"                       # the report and its figures
+DATA = Path(__file__).resolve().parent / "results"       # the runs and the summary
+RUNS = DATA / "validate_lattices.json"
+SUMMARY = DATA / "validate_lattices_summary.json"
+LBM = Path(__file__).resolve().parent / "peers" / "results" / "lbmpy_lattices.json"
+OFFSETS = DATA / "lattice_offsets.json"
 
 # The wall model of the main table: mirror walls (the flow continued through the wall), more
 # accurate and several times cheaper than Morris walls here (docs/choices.md, "Wall model on
-# curved walls"); the Morris-wall sweep of earlier sessions is kept beside it.
+# curved walls"); a Morris-wall table is kept beside it.
 PRIMARY = "mirror"
 BOUNDARY_TEXT = {"mirror": "mirror walls (the flow continued through the wall)",
                  "morris": "Morris walls"}
@@ -49,12 +61,12 @@ def main(argv=None):
     ap.add_argument("--resolutions", type=int, nargs="*", default=[24, 32, 40])
     ap.add_argument("--porosities", type=float, nargs="*", default=None)
     ap.add_argument("--boundary", default=PRIMARY,
-                    help="boundary model (morris: the earlier sweep; rigid: the poster's plain "
-                         "rigid particles, to show the cause of its overestimates)")
-    ap.add_argument("--append", action="store_true")
-    ap.add_argument("--json", default="lattices.json",
-                    help="runs file under docs/validation (lattices_partN.json to split a sweep "
-                         "over processes; the report merges every lattices*.json)")
+                    help="boundary model (morris: the table beside the main one; rigid: the "
+                         "poster's plain rigid particles, to show the cause of its overestimates)")
+    ap.add_argument("--append", action="store_true",
+                    help="skip the points already on file (without it, the requested points "
+                         "run again; the runs of other points on file stay)")
+    ap.add_argument("--runs", type=Path, default=RUNS, help="the runs file")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--rerun", action="store_true",
                     help="run the requested points again even where a run is on file")
@@ -64,16 +76,13 @@ def main(argv=None):
                     help="cap per run; a run that reaches it is reported as not converged")
     a = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
-    rows = {}
-    global RUNS
-    RUNS = OUT / a.json
-    if a.append:
-        rows = load_runs()
+    store = RunStore(a.runs, lattice_key)
+    rows = dict(store.runs) if a.append else {}        # the points not to run again
     # the separate-sphere points (the targets) first, from high porosity (fast) to touching,
     # then the consolidated ones down to pore closure (the slow, hard cases) last
     tasks = [(lat, phi) for lat in a.lattices for phi in (a.porosities or POROSITIES[lat])]
     if a.report_only:
-        rows, tasks = load_runs(), []
+        tasks = []
     tasks.sort(key=lambda t: (t[1] < TOUCHING[t[0]] - 1e-9, -t[1]))
     for lat, phi in tasks:
         for n in a.resolutions:
@@ -100,10 +109,9 @@ def main(argv=None):
                           f"{str(e).split(';')[0]}", flush=True)
                     if cfl < 0.07:
                         r = None
-                        rows[key] = {"lattice": lat, "porosity": phi, "resolution": n,
-                                     "boundary": a.boundary, "cfl": cfl,
-                                     "unstable": str(e).split(";")[0]}
-                        MINE.add(key)
+                        store.put({"lattice": lat, "porosity": phi, "resolution": n,
+                                   "boundary": a.boundary, "cfl": cfl,
+                                   "unstable": str(e).split(";")[0]})
                         break
                     cfl /= 2
             if r is None:
@@ -119,54 +127,18 @@ def main(argv=None):
                    "wall_s": r.wall_seconds, "cpu_s": cpu, "converged": r.converged,
                    "mode": r.mode, "step_scheme": r.step_scheme,
                    "warnings": r.warnings, "cfl": cfl}
-            rows[key] = row
-            MINE.add(key)
-            save(rows)
+            store.put(row)
+            store.save()
             print(f"{lat} phi={phi:.4f} N={n} k/d^2={row['k_over_d2']:.5g} Re={r.reynolds:.2e} "
                   f"steps={r.steps} fluid={r.n_fluid} solid={r.n_solid} "
                   f"(culled {r.n_solid_culled}) {r.wall_seconds:.1f}s", flush=True)
-    save(rows)
-    rows.update({k: v for k, v in load_runs().items() if k not in rows})
-    report(rows)
-
-
-def _key(r):
-    return (r["lattice"], round(r["porosity"], 6), r["resolution"], r.get("boundary", "morris"))
-
-
-RUNS = OUT / "lattices.json"
-MINE = set()       # keys this process ran
-
-
-def load_runs():
-    """Runs from lattices.json and any lattices_part*.json (sweeps split over processes)."""
-    rows = {}
-    for f in sorted(OUT.glob("lattices*.json")):
-        if f.name == "lattices_summary.json":
-            continue
-        rows.update({_key(r): r for r in json.loads(f.read_text())["runs"]})
-    return rows
-
-
-def save(rows):
-    """This process's file: the runs it held before plus those this process ran (rows of
-    other part files stay in theirs, so that a later part never overrides a rerun with a
-    stale copy); written atomically."""
-    own = {}
-    if RUNS.exists():
-        own = {_key(r): r for r in json.loads(RUNS.read_text())["runs"]}
-    own.update({k: rows[k] for k in MINE if k in rows})
-    tmp = RUNS.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"runs": sorted(
-        own.values(), key=lambda r: (r["lattice"], r["porosity"], r["resolution"],
-                                     r.get("boundary", "morris")))}, indent=2) + "\n")
-    import os
-    os.replace(tmp, RUNS)
+    store.save()
+    report(store.runs)
 
 
 def lbm_reference():
     """The LBM peer's extrapolated values (benchmarks/peers/lbmpy_lattices.py)."""
-    return load_lbm_reference(OUT / "lbm_lattices.json")
+    return load_lbm_reference(LBM)
 
 
 # The table's resolutions (the issue's 40^3 the finest); finer runs of single points are
@@ -223,7 +195,8 @@ def report(rows):
             lines += [f"**{BOUNDARY_TEXT[name]}.** " + band[0], ""]
     lines += ["![error against R_h/dx](lattices_error.png)", ""]
     (OUT / "lattices.md").write_text("\n".join(lines) + "\n")
-    (OUT / "lattices_summary.json").write_text(json.dumps(
+    DATA.mkdir(parents=True, exist_ok=True)
+    SUMMARY.write_text(json.dumps(
         {"boundary": PRIMARY, "points": table, "morris": morris}, indent=2) + "\n")
     plot(table)
     plot_error(table, morris)
@@ -231,9 +204,9 @@ def report(rows):
 
 def placement_richardson(boundary=PRIMARY):
     """Richardson on the mean over placements of the spheres against the particle lattice
-    (benchmarks/lattice_offsets.py, docs/validation/lattice_offsets.json), where on file:
+    (benchmarks/lattice_offsets.py, benchmarks/results/lattice_offsets.json), where on file:
     {(lattice, porosity): (error, error estimate, placements)} relative to the reference."""
-    path = OUT / "lattice_offsets.json"
+    path = OFFSETS
     if not path.exists():
         return {}
     groups = {}

@@ -86,8 +86,8 @@ def test_flux_route_returns_the_cell_mean_for_separate_spheres():
 
 def test_consolidated_simple_cubic_against_lattice_boltzmann():
     # SC at porosity 0.25 (R/L = 0.58, overlapping): the independent LBM value of
-    # benchmarks/peers/lbmpy_lattices.py (docs/validation/lbm_lattices.json: k/d^2 = 3.025e-4,
-    # Richardson 24/32/48^3, +-5.9%)
+    # benchmarks/peers/lbmpy_lattices.py (benchmarks/peers/results/lbmpy_lattices.json:
+    # k/d^2 = 3.025e-4, Richardson 24/32/48^3, +-5.9%)
     r = sphere_lattice_drag("sc", 0.75, n_sources=400, source_radius=0.6, plane_points=64)
     assert r.flux_mismatch < 0.01
     assert r.k_over_d2 == pytest.approx(3.025e-4, rel=0.059)

@@ -23,8 +23,8 @@ references can be trusted.
     python benchmarks/peers/lbmpy_lattices.py                 # all (about 40 min, 2 cores)
     python benchmarks/peers/lbmpy_lattices.py --lattices sc --ns 32 48
 
-Writes docs/validation/lbm_lattices.json (merged per point, so an interrupted run keeps what
-it finished) and prints one line per point.
+Writes benchmarks/peers/results/lbmpy_lattices.json (merged per point, so an interrupted run
+keeps what it finished) and prints one line per point.
 """
 from __future__ import annotations
 
@@ -38,8 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]
-OUT = ROOT / "docs" / "validation" / "lbm_lattices.json"
+OUT = Path(__file__).resolve().parent / "results" / "lbmpy_lattices.json"
 
 # sphere centres in units of the cubic cell edge
 CENTRES = {"sc": [(0.5, 0.5, 0.5)],
