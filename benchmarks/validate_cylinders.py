@@ -234,8 +234,8 @@ def write_report(morris_rows, rows):
         lines += ["Steady-state tolerance 1e-5 (run.tolerance) except: " + "; ".join(
             f"{k} {b} N={n}: {t:g}" for k, b, n, t in loose) + " (at 1e-5 the convergence error "
             "measured at most 0.1% against runs marched to 1e-8; 1e-4 allows about ten times "
-            "that, small against these models' errors of several per cent; chosen to fit the "
-            "100-across grid into one session).", ""]
+            "that, small against these models' errors of several per cent; used to bound the "
+            "run time of the 100-across grid).", ""]
     if rows:
         lines += ["## Speed against error (square arrays, mean over solid fractions)", "",
                   "| kernel | boundary | N | mean abs k error | max abs k error | "

@@ -161,32 +161,32 @@ def report(rows):
              f"{', '.join(f'{n}^3' for n in resolutions)} particles per cubic cell. "
              "k from Darcy's law over the whole cell. Richardson: k(N) = k_inf + A N^-p "
              "through the series, error = GCI (1.25 |k_fine - k_mid| / (r^p - 1)). Cost: "
-             "seconds of CPU time of the run where recorded (runs from session 4 on; one "
-             "thread, except the mirror reruns of lattices_mirror4.json with the oblique "
-             "continuation lines, two threads whose CPU times add up, run beside other jobs), "
-             "else its wall time (two runs side by side on 2 cores; the FCC 0.4 and BCC "
-             "touching rows at 40^3 of the Morris sweep include time paused for benchmarks). "
-             "Mirror points whose ghost operator the oblique lines do not change (every solid "
-             "particle has room along its normal: SC 0.784-0.95, BCC 0.75-0.95, FCC 0.85-0.95 "
-             "at every N, BCC 0.6 and FCC 0.7 at 40^3) keep their earlier runs "
-             "(lattices_mirror1-3.json): there the exact wall normals of the lattice geometry "
-             "replaced the tabulated ones, which moved k by at most 0.02% (checked at 24^3). "
-             "Solid pressure: the rows marked p_B adjoint ran with the mirror default since "
-             "session 8 (the extrapolated pressure with its adjoint in the continuity "
-             "equation, docs/theory.md); the others with the extrapolated pressure of the "
-             "earlier runs, which were rerun where the adjoint term moves k at 24^3 by more "
-             "than 0.15% (solid_pressure.md compares the two at 24^3 for every point; at the "
-             "points not rerun it moves k by 0.01-0.13%).",
+             "seconds of CPU time of the run where it recorded them (one thread, except the "
+             "mirror runs of SC 0.4764-0.657 and BCC 0.15-0.45 at every N and of BCC 0.6 and "
+             "FCC 0.7 at 24^3 and 32^3: two threads whose CPU times add up, run beside other "
+             "jobs), else its wall time (two runs side by side on 2 cores; the FCC 0.4 and BCC "
+             "touching rows at 40^3 of the Morris table include time paused for benchmarks). "
+             "At the mirror points whose ghost operator the oblique continuation lines leave "
+             "unchanged (every solid particle has room along its normal: SC 0.784-0.95, BCC "
+             "0.75-0.95, FCC 0.85-0.95 at every N, BCC 0.6 and FCC 0.7 at 40^3) the runs used "
+             "tabulated wall normals instead of the exact ones of the lattice geometry, which "
+             "move k there by at most 0.02% (checked at 24^3). "
+             "Solid pressure: the rows marked p_B adjoint ran with the mirror default (the "
+             "extrapolated pressure with its adjoint in the continuity equation, "
+             "docs/theory.md), the others with the extrapolated pressure alone; at those "
+             "points the adjoint term moves k at 24^3 by 0.01-0.13%, and every point where it "
+             "moves k by more than 0.15% ran with it (solid_pressure.md compares the two at "
+             "24^3 for every point).",
              "",
              ] + points_table(table)
     lines += ["", "![k/d^2 against porosity](lattices.png)", ""]
     lines += beyond_table(rows)
     lines += literature_table(table)
     lines += wall_model_table(table, morris)
-    lines += ["## Morris walls (the earlier sweep, all porosities)", "",
-              "The same points with Morris walls (cap 6), as run in sessions 1-5; the "
-              "consolidated points below touching are in this table only where the mirror "
-              "sweep has not reached them yet.", ""] + points_table(morris, "morris") + [""]
+    lines += ["## Morris walls (all porosities)", "",
+              "The same points with Morris walls (cap 6); a point without a Richardson value "
+              "has runs at fewer than three resolutions.", ""]
+    lines += points_table(morris, "morris") + [""]
     lines += boundary_table(rows, morris)
     lines += ["## Error against the resolution of the pores", ""]
     for name, tab in ((PRIMARY, table), ("morris", morris)):
@@ -227,8 +227,8 @@ def placement_richardson(boundary=PRIMARY):
 
 
 def _pressure_mark(e, boundary):
-    """Mirror rows whose runs used the adjoint solid pressure (the mirror default since
-    session 8; earlier runs extrapolated it) say so."""
+    """Mirror rows whose runs used the adjoint solid pressure (the mirror default; runs without
+    a recorded solid pressure used the extrapolated one) say so."""
     sp = e.get("solid_pressure", ["extrapolated"])
     if boundary != "mirror" or sp == ["extrapolated"]:
         return ""
@@ -326,8 +326,7 @@ def beyond_table(rows):
                    f"{runs[-1].get('cpu_s', runs[-1]['wall_s']):.0f} |")
     return ["## Beyond 40^3: the hardest points", "",
             "Points run finer than the table's resolutions (the consolidated ones nearest pore "
-            "closure, whose series have not settled at 40^3), with the engine of session 9 "
-            "(one stencil walk, solid neighbour lists: the same numbers, 1.4-3.5x faster). "
+            "closure, whose series have not settled at 40^3). "
             "Error against the reference of the table at every resolution, and Richardson "
             "through the three finest.", "",
             "| lattice | porosity | N | error at each N | Richardson (3 finest) | "
