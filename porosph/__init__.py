@@ -12,7 +12,8 @@ from porosph.geometry.plates import Plates
 from porosph.hookspec import hookimpl
 from porosph.plugins import get_manager, register
 from porosph.scene import Scene
-from porosph.simulation import Result, Simulation, SimulationUnstable
+from porosph.result import Result
+from porosph.simulation import Simulation, SimulationUnstable
 
 __version__ = "0.1.0"
 

@@ -114,7 +114,9 @@ def test_checkpoint_for_other_config_is_refused(tmp_path):
     case = dict(CASE, run={"stop": "steps", "max_steps": 20})
     sim = pph.Simulation.from_config(case)
     r = sim.run(out_dir=out, quiet=True)
-    sim._save_checkpoint(out / "checkpoint.npz", sim.state, r.simulated_time, r.steps, r.history)
+    from porosph.io.checkpoint import save_checkpoint
+    save_checkpoint(out / "checkpoint.npz", sim.state, r.simulated_time, r.steps, r.history,
+                    sim.config)
     other = dict(case, resolution=12)
     with pytest.raises(pph.ConfigError, match="different config"):
         pph.Simulation.from_config(other).run(out_dir=out, resume=True, quiet=True)

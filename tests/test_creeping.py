@@ -8,15 +8,10 @@ import porosph as pph
 
 
 def _sim(cfg):
-    sim = pph.Simulation.from_config(cfg)
-    sim._build_engine()
-    S = sim._initial_state()
-    P = sim.P
-    sim.mod.build_cells_arrays(P.xs, P, np.zeros(len(P.xs), np.int64), P.s_start, P.s_count,
-                               P.s_order)
-    sim._static_wall_data()
-    sim.mod.build_cells(S, sim.P)
-    return sim, S
+    """The prepared engine of a case (porosph.engine.prepare): fluid at rest on its lattice,
+    cell lists, static wall data and, in the fixed modes, the stencil."""
+    eng = pph.Simulation.from_config(cfg).prepare()
+    return eng, eng.S
 
 
 CASES = {
@@ -52,54 +47,54 @@ def test_stencil_pass_equals_cell_walk_mirror_adjoint(seed):
     cfg = {"dimension": 3, "geometry": {"type": "lattice", "lattice": "bcc", "porosity": 0.15,
                                         "cell_size": 1e-3}, "resolution": 12,
            "boundary": {"type": "mirror", "pressure": "adjoint"}}
-    sim, S, ST = _stencil_equals_walk(cfg, seed)
-    a, q = S.a.copy(), sim.P.qsol.copy()
+    eng, S, ST = _stencil_equals_walk(cfg, seed)
+    a, q = S.a.copy(), eng.P.qsol.copy()
     assert np.abs(q).max() > 0
-    sim.mod.interact_fixed(S, sim.P, ST, False)
+    eng.module.interact_fixed(S, eng.P, ST, False)
     np.testing.assert_array_equal(S.a, a)
     # the density pass alone: the same Q_s, and the density rate of the fused pass
     dr = S.drho.copy()
-    sim.mod.interact_fixed(S, sim.P, ST, True)
-    sim.P.qsol[:] = 0.0
-    sim.mod.density_rate_fixed(S, sim.P, ST)
-    np.testing.assert_array_equal(sim.P.qsol, q)
+    eng.module.interact_fixed(S, eng.P, ST, True)
+    eng.P.qsol[:] = 0.0
+    eng.module.density_rate_fixed(S, eng.P, ST)
+    np.testing.assert_array_equal(eng.P.qsol, q)
     np.testing.assert_allclose(S.drho, dr, rtol=0, atol=1e-12 * np.abs(dr).max())
     # every fluid neighbour of every solid particle is in its list, once, in stencil order
-    r = sim.P.xs[:, None, :] - S.x[None, :, :]
-    r -= sim.L * np.round(r / sim.L)
-    q2 = np.rint((r**2).sum(-1) / sim.dx**2)          # |offset|^2, an integer on the lattice
-    inside = q2 < (sim.rc / sim.dx) ** 2 - 1e-9
+    r = eng.P.xs[:, None, :] - S.x[None, :, :]
+    r -= eng.L * np.round(r / eng.L)
+    q2 = np.rint((r**2).sum(-1) / eng.dx**2)          # |offset|^2, an integer on the lattice
+    inside = q2 < (eng.support / eng.dx) ** 2 - 1e-9
     np.testing.assert_array_equal(np.diff(ST.s_ptr), inside.sum(axis=1))
-    for i in range(sim.ns):
+    for i in range(eng.n_solid):
         assert sorted(ST.s_nbr[ST.s_ptr[i]:ST.s_ptr[i + 1]]) == list(np.flatnonzero(inside[i]))
     assert all(np.all(np.diff(ST.s_off[ST.s_ptr[i]:ST.s_ptr[i + 1]]) > 0)
-               for i in range(sim.ns))
+               for i in range(eng.n_solid))
 
 
 def _stencil_equals_walk(case_cfg, seed):
     cfg = dict(case_cfg,
                fluid={"body_force": [1e-4] + [0.0] * (case_cfg["dimension"] - 1)},
                run={"mode": "creeping", "stop": "steps", "max_steps": 1})
-    sim, S = _sim(cfg)
+    eng, S = _sim(cfg)
     rng = np.random.default_rng(seed)
     S.v[:] = rng.normal(0, 1e-5, S.v.shape)
-    S.rho[:] = 1000.0 * (1 + rng.uniform(-0.01, 0.01, sim.nf))
-    sim.mod.interact(S, sim.P)
-    a, dr, psol = S.a.copy(), S.drho.copy(), sim.P.psol.copy()
-    ST = sim._stencil(S)
-    sim.mod.interact_fixed(S, sim.P, ST, True)
+    S.rho[:] = 1000.0 * (1 + rng.uniform(-0.01, 0.01, eng.n_fluid))
+    eng.module.interact(S, eng.P)
+    a, dr, psol = S.a.copy(), S.drho.copy(), eng.P.psol.copy()
+    ST = eng.ST
+    eng.module.interact_fixed(S, eng.P, ST, True)
     np.testing.assert_allclose(S.a, a, rtol=0, atol=1e-11 * np.abs(a).max())
     np.testing.assert_allclose(S.drho, dr, rtol=0, atol=1e-11 * np.abs(dr).max())
     # Solid pressure where a fluid particle is strictly inside the support (at exactly one
     # support radius the Adami average is 0/0 and either value is unused: W = dW = 0 there).
-    r = sim.P.xs[:, None, :] - S.x[None, :, :]
-    per = sim.per
-    r[..., per] -= sim.L[per] * np.round(r[..., per] / sim.L[per])
-    inside = (np.sqrt((r**2).sum(-1)).min(axis=1) < 0.999 * sim.rc)
+    r = eng.P.xs[:, None, :] - S.x[None, :, :]
+    per = eng.periodic
+    r[..., per] -= eng.L[per] * np.round(r[..., per] / eng.L[per])
+    inside = (np.sqrt((r**2).sum(-1)).min(axis=1) < 0.999 * eng.support)
     assert inside.sum() > 0
-    np.testing.assert_allclose(sim.P.psol[inside], psol[inside], rtol=0,
+    np.testing.assert_allclose(eng.P.psol[inside], psol[inside], rtol=0,
                                atol=1e-11 * max(np.abs(psol).max(), 1))
-    return sim, S, ST
+    return eng, S, ST
 
 
 def test_creeping_poiseuille_matches_series():
@@ -170,25 +165,25 @@ def test_auto_mode_and_reynolds_warning():
 def test_aitken_estimator_on_decaying_modes(u_inf, amp, tau_w, fast):
     """U(t) = U_inf (1 + A exp(-t/tau) + B exp(-4 t/tau)): once the fast mode has died, the
     estimate equals U_inf, and it is trusted only when the decay time is stable."""
-    sim = pph.Simulation.__new__(pph.Simulation)
-    sim.window = 1.0
-    tau = tau_w * sim.window
+    from porosph.solvers.callbacks import extrapolate
+    window = 1.0
+    tau = tau_w * window
     hist = []
     for k in range(400):
         t = 0.05 * k
         hist.append({"time": t, "U": u_inf * (1 + amp * np.exp(-t / tau)
                                               + fast * np.exp(-4 * t / tau))})
     t = hist[-1]["time"]
-    est = sim._extrapolate(hist, t)
+    est = extrapolate(hist, t, window)
     rem = abs(amp) * np.exp(-t / tau)             # what is left to extrapolate
     if rem < 1e-8:                                # below that, round-off decides
         return
     clean = (fast * np.exp(-4 * t / tau) < 1e-3 * rem        # one mode dominates
-             and np.exp(-sim.window / tau) < 0.95)            # and decays within the window
+             and np.exp(-window / tau) < 0.95)            # and decays within the window
     if not clean:
         return
     assert est is not None
-    gain = 1 / (1 - np.exp(-sim.window / tau))    # the extrapolation's amplification
+    gain = 1 / (1 - np.exp(-window / tau))    # the extrapolation's amplification
     # what is left of the fast mode, and the round-off of the sample differences
     eps = fast * np.exp(-4 * t / tau) * gain
     roundoff = 1e-15 * gain / rem
@@ -220,13 +215,16 @@ def test_sound_speed_raised_to_viscous_limit():
     base = {"dimension": 2, "geometry": {"type": "plates", "gap": 1e-3}, "resolution": 20,
             "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01}}
     sim = pph.Simulation.from_config(base)
-    assert sim.dt_limited_by == "viscous"
-    assert sim.c == pytest.approx(0.25 * sim.h / sim.dt)
+    sim.prepare()
+    plan = sim.plan
+    assert plan.dt_limited_by == "viscous"
+    assert plan.sound_speed == pytest.approx(0.25 * plan.h / plan.dt)
     morris = sim.fluid.sound_speed_for(sim.scene.geometry.velocity_scale(
         sim.fluid.nu, sim.fluid.force_magnitude), sim.scene.geometry.reference_length)
-    assert sim.c > morris
+    assert plan.sound_speed > morris
     fixed = pph.Simulation.from_config(dict(base, fluid=dict(base["fluid"], sound_speed=0.5)))
-    assert fixed.c == 0.5
+    fixed.prepare()
+    assert fixed.plan.sound_speed == 0.5
 
 
 def test_start_from_coarse_run(tmp_path):
@@ -274,9 +272,9 @@ def test_float32_storage_gives_the_float64_permeability(mode):
 def test_steady_needs_the_whole_window_not_a_turning_point():
     """A decaying oscillation meets |U(t) - U(t - w)| < tol at single samples near its turning
     points; steady state is declared only when every sample of the last window meets it."""
-    sim = pph.Simulation.from_config(CASES["plates_morris"] | {"fluid": {"body_force":
-                                                                          [1.0, 0.0]}})
-    sim.window = 1.0
+    from porosph.solvers.callbacks import steady_over_window
+    from porosph.solvers.march import relative_change
+    window = 1.0
     tol = 1e-5
 
     def history(U, dt=0.25, T=12.0):
@@ -284,12 +282,12 @@ def test_steady_needs_the_whole_window_not_a_turning_point():
         for i in range(int(T / dt) + 1):
             t = i * dt
             h.append({"time": t, "U": U(t)})
-            h[-1]["relative_change"] = sim._relative_change(h, t)
+            h[-1]["relative_change"] = relative_change(h, t, window)
         return h
     osc = history(lambda t: 1.0 + 0.05 * np.exp(-t / 40) * np.cos(2 * np.pi * t / 2.0))
     singles = [r for r in osc if r["relative_change"] is not None and r["relative_change"] < tol]
     assert singles                                  # the old one-sample test would stop here
-    assert not any(sim._steady_over_window(osc[: i + 1], r["time"], tol)
+    assert not any(steady_over_window(osc[: i + 1], r["time"], tol, window)
                    for i, r in enumerate(osc))
     mono = history(lambda t: 1.0 - np.exp(-t / 0.3), T=8.0)
-    assert sim._steady_over_window(mono, mono[-1]["time"], tol)
+    assert steady_over_window(mono, mono[-1]["time"], tol, window)

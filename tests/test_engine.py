@@ -6,6 +6,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import porosph as pph
+from porosph.engine.prepare import initial_state
 from porosph.engine.state import State
 
 
@@ -16,18 +17,18 @@ def make_sim(dim, kernel="wendland_c2", boundary="rigid", geometry=None, res=12)
            "kernel": kernel, "boundary": boundary,
            "run": {"stop": "steps", "max_steps": 1}}
     sim = pph.Simulation.from_config(cfg)
-    sim._build_engine()
+    sim.prepare()
     return sim
 
 
 def brute_force(sim, x, v, rho):
     """All pairs, minimum image on periodic axes."""
-    P = sim.P
+    P = sim.engine.P
     dim = x.shape[1]
     k = sim.kernel
-    h, m, mu, eta2 = sim.h, sim.m, sim.fluid.dynamic_viscosity, P.eta2
+    h, m, mu, eta2 = sim.plan.h, sim.engine.mass, sim.fluid.dynamic_viscosity, P.eta2
     eos = sim.eos
-    p = np.array([eos.pressure(r, sim.eos_params) for r in rho])
+    p = np.array([eos.pressure(r, sim.engine.P.eos) for r in rho])
     L = P.L[:dim]
     per = P.per[:dim].astype(bool)
     xs = P.xs
@@ -62,7 +63,7 @@ def brute_force(sim, x, v, rho):
                 gap = sim.scene.geometry.gap
                 d_a, n = (yi, np.eye(dim)[1]) if yi < gap / 2 else (gap - yi, -np.eye(dim)[1])
                 d_b = r @ n - d_a
-                beta = np.array([sim.boundary.factor(d_a, db, sim.bnd_params) for db in d_b])
+                beta = np.array([sim.boundary.factor(d_a, db, sim.engine.P.bnd) for db in d_b])
                 beta = beta[:, None]
             dr[i] += np.sum(m * np.sum(vij * r, axis=1) * F) if not solid else \
                 np.sum(m * (r @ v[i]) * F)
@@ -75,15 +76,15 @@ def brute_force(sim, x, v, rho):
 
 def engine_pass(sim, x, v, rho):
     nf, dim = x.shape
-    nc = sim.ncells
+    nc = int(np.prod(sim.engine.P.nc))
     S = State(x=x.copy(), v=v.copy(), rho=rho.copy(), a=np.zeros_like(x), drho=np.zeros(nf),
               p=np.zeros(nf), cell_of=np.zeros(nf, np.int64), cell_start=np.zeros(nc, np.int64),
               cell_count=np.zeros(nc, np.int64), order=np.zeros(nf, np.int64))
-    P = sim.P
-    sim.mod.build_cells_arrays(P.xs, P, np.zeros(len(P.xs), np.int64), P.s_start, P.s_count,
+    P = sim.engine.P
+    sim.engine.module.build_cells_arrays(P.xs, P, np.zeros(len(P.xs), np.int64), P.s_start, P.s_count,
                                P.s_order)
-    sim.mod.build_cells(S, P)
-    sim.mod.interact(S, P)
+    sim.engine.module.build_cells(S, P)
+    sim.engine.module.interact(S, P)
     return S.a, S.drho
 
 
@@ -95,10 +96,10 @@ def test_pass_equals_brute_force_plates(dim, seed, kernel, boundary):
     """Plates: periodic along x (and z), walls along y (non-periodic axis)."""
     sim = make_sim(dim, kernel, boundary, res=6 if dim == 3 else 10)
     rng = np.random.default_rng(seed)
-    x = sim.particles.x_fluid + rng.uniform(-0.3, 0.3, sim.particles.x_fluid.shape) * sim.dx
-    lo, L = sim.lo, sim.L
-    x[:, 1] = np.clip(x[:, 1], 0.05 * sim.dx, sim.scene.geometry.gap - 0.05 * sim.dx)
-    per = sim.per
+    x = sim.particles.x_fluid + rng.uniform(-0.3, 0.3, sim.particles.x_fluid.shape) * sim.plan.dx
+    lo, L = sim.engine.lo, sim.engine.L
+    x[:, 1] = np.clip(x[:, 1], 0.05 * sim.plan.dx, sim.scene.geometry.gap - 0.05 * sim.plan.dx)
+    per = sim.engine.periodic
     x[:, per] = lo[per] + np.mod(x[:, per] - lo[per], L[per])
     v = rng.normal(0, 1e-5, x.shape)
     rho = 1000.0 * (1 + rng.uniform(-0.01, 0.01, len(x)))
@@ -131,18 +132,18 @@ def test_momentum_conserved_in_periodic_box(dim):
     forces, Morris 1997 eq. 8), starting from random positions and velocities."""
     sim = make_sim(dim, "wendland_c2", "rigid", geometry={"type": "box", "size": 1e-3},
                    res=10 if dim == 3 else 16)
-    P = sim.P._replace(body=np.zeros(3))
-    S = sim._initial_state()
+    P = sim.engine.P._replace(body=np.zeros(3))
+    S = initial_state(sim.particles.x_fluid, P.nc, 1000.0, np.float64)
     rng = np.random.default_rng(7)
-    S.x[:] += rng.uniform(-0.2, 0.2, S.x.shape) * sim.dx
+    S.x[:] += rng.uniform(-0.2, 0.2, S.x.shape) * sim.plan.dx
     S.v[:] = rng.normal(0, 1e-4, S.v.shape)
-    sim.mod.wrap(S.x, P)
-    sim.mod.build_cells(S, P)
-    sim.mod.interact(S, P)
-    p0 = (sim.m * S.v).sum(axis=0)
-    sim.mod.run_chunk(300, sim.dt, S, P)
-    p1 = (sim.m * S.v).sum(axis=0)
-    scale = sim.m * np.abs(S.v).sum()
+    sim.engine.module.wrap(S.x, P)
+    sim.engine.module.build_cells(S, P)
+    sim.engine.module.interact(S, P)
+    p0 = (sim.engine.mass * S.v).sum(axis=0)
+    sim.engine.module.run_chunk(300, sim.plan.dt, S, P)
+    p1 = (sim.engine.mass * S.v).sum(axis=0)
+    scale = sim.engine.mass * np.abs(S.v).sum()
     assert np.all(np.abs(p1 - p0) < 1e-12 * scale)
     assert np.abs(S.v).max() > 0  # something moved
 
@@ -151,10 +152,10 @@ def test_engine_compiled_once_and_cached_module_name():
     sim = make_sim(2)
     res = sim.run(quiet=True)
     assert res.steps == 1
-    loop = sim.mod.run_chunk_fixed if res.mode == "creeping" else sim.mod.run_chunk
+    loop = sim.engine.module.run_chunk_fixed if res.mode == "creeping" else sim.engine.module.run_chunk
     assert len(loop.signatures) == 1
-    assert len(sim.mod.interact.signatures) == 1
+    assert len(sim.engine.module.interact.signatures) == 1
     sim2 = make_sim(2)
-    assert sim2.mod is sim.mod                     # same combination, same module
+    assert sim2.engine.module is sim.engine.module                     # same combination, same module
     sim3 = make_sim(2, kernel="cubic_spline")
-    assert sim3.mod.__name__ != sim.mod.__name__   # another kernel, another module
+    assert sim3.engine.module.__name__ != sim.engine.module.__name__   # another kernel, another module

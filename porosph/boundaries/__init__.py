@@ -26,6 +26,14 @@ class BoundarySpec:
     description: str = ""
     reference: str = ""
     params: dict = field(default_factory=dict)
+    # static_data(engine, scene) -> Params: what the model fixes for the whole run from the
+    # prepared engine (porosph.engine.prepare), e.g. ghost weights; None: nothing
+    static_data: object = None
+    # instability_hint(engine, particles) -> str: what the model adds to the diagnosis of a
+    # run that went unstable ("" for nothing)
+    instability_hint: object = None
+    # the model interpolates at fixed images: it runs in the fixed-particle modes only
+    needs_fixed_particles: bool = False
 
     @property
     def needs_wall_distance(self) -> bool:

@@ -32,6 +32,22 @@ def mirror_bound(d_fluid, d_solid, params):
     return d_solid
 
 
+def kernel_sum_depths(engine, scene):
+    """Depth of every solid particle below the wall from kernel sums (holmes)."""
+    engine.module.solid_kernel_distances(engine.S, engine.P, engine.P.ds)
+    return engine.P
+
+
+def _mirror_static(engine, scene):
+    from porosph.boundaries.mirror import static_data
+    return static_data(engine, scene)
+
+
+def _mirror_hint(engine, particles):
+    from porosph.boundaries.mirror import instability_hint
+    return instability_hint(engine, particles)
+
+
 def _cap_ok(v):
     return v is None or v >= 1.0
 
@@ -68,7 +84,8 @@ def porosph_boundaries():
                     "pressure": PRESSURE},
         ),
         BoundarySpec(
-            "mirror", mirror_bound, wall_distance="mirror",
+            "mirror", mirror_bound, wall_distance="mirror", static_data=_mirror_static,
+            instability_hint=_mirror_hint, needs_fixed_particles=True,
             description="mirror ghosts: each solid particle carries the flow continued "
                         "through the wall, the quadratic through the no-slip wall and the "
                         "fluid velocity sampled (quadratic MLS) at two points along its "
@@ -79,7 +96,7 @@ def porosph_boundaries():
             params={"pressure": _pressure("adjoint")},
         ),
         BoundarySpec(
-            "holmes", morris_factor, wall_distance="kernel_sum",
+            "holmes", morris_factor, wall_distance="kernel_sum", static_data=kernel_sum_depths,
             description="Holmes, Williams & Tilke 2011 (as read from secondary sources): Morris "
                         "extrapolation with wall distances from kernel sums, "
                         "d = kappa h (2 chi - 1); needs no geometry",

@@ -326,17 +326,46 @@ def _box(L, per, dim):
     return box, shift
 
 
+def static_data(engine, scene):
+    """The mirror model's static data of a prepared engine: the ghost weights of every solid
+    particle from the fluid on its lattice, the damping bound per solid particle (as the
+    solid depth ``ds``), and the count of each continuation in ``engine.wall_model``."""
+    P = engine.P
+    ptr, idx, w, bound, kind = mirror_weights(
+        engine.module, P, engine.S.x, engine.kernel, engine.h, engine.support, engine.dim,
+        P.lo, P.L, engine.periodic, nearest=scene.geometry.nearest_wall)
+    engine.ghost_kind = kind
+    engine.wall_model = {"ghost_continuation": {
+        name: int(np.sum(kind == i)) for i, name in enumerate(KIND_NAMES)}}
+    return P._replace(g_ptr=ptr, g_idx=idx if idx.size else P.g_idx,
+                      g_w=w if w.size else P.g_w, ds=bound)
+
+
+def instability_hint(engine, particles) -> str:
+    """For an unstable run with mirror walls: how under-resolved the pores are (the model is
+    known to go unstable near pore closure, docs/choices.md "Wall model on curved walls"),
+    and what ran there."""
+    kind = engine.ghost_kind
+    if kind is None or not kind.size:
+        return ""
+    share = float(np.mean((kind != NORMAL) & (kind != OBLIQUE)))
+    mean_d = float(np.mean(particles.wall_distance_fluid)) / engine.dx
+    return (f" Mirror walls: the fluid's mean wall distance is {mean_d:.2f} dx and "
+            f"{100 * share:.0f}% of the solid particles have no room for the quadratic "
+            f"continuation (odd images or zero); near pore closure the model can go "
+            f"unstable at any time step: use a finer resolution, or boundary: morris "
+            f"with time_step.split_step: on.")
+
+
 def ghost_matrix(sim):
     """The mirror model's ghost operator of a Simulation, for analysis and tests: returns
     (G, x_solid, x_fluid) with G a scipy.sparse CSR matrix (n_solid x n_fluid) such that the
     solid velocities are G @ v_fluid, built exactly as a run builds it."""
     from scipy.sparse import csr_matrix
-    if sim.boundary.wall_distance != "mirror":
+    if sim.boundary.static_data is None or sim.boundary.wall_distance != "mirror":
         raise ValueError(f"boundary {sim.boundary.name!r} has no ghost operator (use mirror)")
-    sim._build_engine()
-    S = sim._initial_state()
-    sim._static_wall_data(S)
-    P = sim.P
+    eng = sim.prepare()
+    P = eng.P
     ns = P.xs.shape[0]
-    G = csr_matrix((P.g_w[:P.g_ptr[-1]], P.g_idx[:P.g_ptr[-1]], P.g_ptr), shape=(ns, sim.nf))
-    return G, P.xs, S.x
+    G = csr_matrix((P.g_w[:P.g_ptr[-1]], P.g_idx[:P.g_ptr[-1]], P.g_ptr), shape=(ns, eng.n_fluid))
+    return G, P.xs, eng.S.x

@@ -18,3 +18,9 @@ class IntegratorSpec:
     description: str = ""
     reference: str = ""
     params: dict = field(default_factory=dict)
+
+    @property
+    def has_split(self) -> bool:
+        """Whether the source defines the split step ``run_chunk_split`` (density advanced
+        from the half-step velocities)."""
+        return "def run_chunk_split(" in self.source

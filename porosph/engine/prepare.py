@@ -1,0 +1,267 @@
+"""The prepared engine: the public seam between the scene and the solvers.
+
+:func:`prepare` builds everything the compiled passes read for one case: the generated module
+of its components, the fixed parameters (solid particles and their cell list, the periodic
+box, the wall distance field, the boundary model's static data), the fluid state on the
+particle lattice and, for the fixed-particle modes, the lattice stencil. It also measures the
+largest viscous damping rate (walls included), which bounds the time step; the run plan is
+made from it and handed back with :meth:`PreparedEngine.set_plan`.
+
+Solvers (time marching, the steady solver), tests and benchmarks all start from here; none of
+them needs a private method of the Simulation.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from porosph.config import ConfigError
+from porosph.engine.build import build_module
+from porosph.engine.state import Params, State, Stencil
+
+
+def pad3(a, dim, fill=0.0):
+    """A length-3 vector from the first ``dim`` entries of ``a`` (the engine's layout)."""
+    a = np.asarray(a)
+    out = np.full(3, fill, dtype=a.dtype if a.dtype != bool else np.int64)
+    out[:dim] = a
+    return out
+
+
+@dataclass
+class PreparedEngine:
+    """Module, parameters, state and stencil of one case, ready to step.
+
+    ``module`` is the generated numba module (``interact``, ``run_chunk*``, ...), ``P`` the
+    fixed :class:`~porosph.engine.state.Params`, ``S`` the fluid
+    :class:`~porosph.engine.state.State`, ``ST`` the lattice
+    :class:`~porosph.engine.state.Stencil` of the fixed-particle modes (else None)."""
+    module: object
+    P: Params
+    S: State
+    ST: Stencil | None
+    dim: int
+    dx: float
+    h: float
+    support: float
+    lo: np.ndarray                 # box origin (dim)
+    L: np.ndarray                  # box edges (dim)
+    periodic: np.ndarray           # periodic flags (dim)
+    lattice_shape: np.ndarray      # particles per box edge (dim)
+    mass: float                    # particle mass rho0 dx^d, kg
+    cell_volume: float             # volume of the Darcy cell, m^3
+    force_direction: np.ndarray
+    kernel: object
+    boundary: object
+    mode: str
+    damping_rate: float            # largest viscous damping rate lambda_max, 1/s
+    wall_model: dict | None = None  # the boundary model's own record (mirror: continuations)
+    ghost_kind: np.ndarray | None = None
+    timings: dict = field(default_factory=dict)
+    plan: object = None
+
+    @property
+    def n_fluid(self) -> int:
+        return self.S.x.shape[0]
+
+    @property
+    def n_solid(self) -> int:
+        return self.P.xs.shape[0]
+
+    @property
+    def fixed(self) -> bool:
+        return self.ST is not None
+
+    # --- after the plan ----------------------------------------------------------------
+    def set_plan(self, plan, eos, eos_options, rho0):
+        """Hand over the run plan: the equation of state's parameters and the solid pressure
+        follow from its sound speed."""
+        self.plan = plan
+        eos_params = eos.make_params(rho0, plan.sound_speed, eos_options)
+        ps = float(eos.pressure(rho0, eos_params))
+        n = max(self.P.xs.shape[0], 1)
+        self.P = self.P._replace(eos=eos_params, ps=ps, psol=np.full(n, ps))
+        return ps
+
+    def chunk_function(self, integrator_name: str = ""):
+        """The compiled step loop the plan's mode and step scheme use (compiled, or loaded
+        from the disk cache, by a call with zero steps): ``advance(nsteps)``."""
+        mod, S, P, ST, dt = self.module, self.S, self.P, self.ST, self.plan.dt
+        if self.fixed:
+            fn = mod.run_chunk_fixed_split if self.plan.split_step else mod.run_chunk_fixed
+            fn(0, dt, S, P, ST)
+            return lambda n: fn(n, dt, S, P, ST)
+        fn = mod.run_chunk_split if self.plan.split_step else mod.run_chunk
+        fn(0, dt, S, P)
+        return lambda n: fn(n, dt, S, P)
+
+    def interact(self):
+        """One evaluation of the rates (density rate and acceleration) of the current state."""
+        if self.fixed:
+            self.module.interact_fixed(self.S, self.P, self.ST, True)
+        else:
+            self.module.interact(self.S, self.P)
+
+    def reorder(self):
+        """Sort fluid particles by cell for memory locality (moving particles, between
+        chunks only)."""
+        S = self.S
+        perm = np.argsort(S.cell_of, kind="stable")
+        for arr in (S.x, S.v, S.rho, S.a, S.drho, S.p):
+            arr[:] = arr[perm]
+        self.module.build_cells(S, self.P)
+
+    # --- measurements ------------------------------------------------------------------
+    def superficial_velocity(self) -> float:
+        """U = (1/V_cell) sum_fluid V_i v_i . f_hat, V_i = m / rho_i."""
+        S = self.S
+        vol = self.mass / S.rho.astype(np.float64, copy=False)
+        v = S.v.astype(np.float64, copy=False)
+        return float(np.sum(vol * (v @ self.force_direction)) / self.cell_volume)
+
+    def wall_distances(self, x) -> np.ndarray:
+        """Signed wall distance (positive in the pore space) at the points x."""
+        out = np.zeros(x.shape[0])
+        self.module.fluid_wall_distances(np.ascontiguousarray(x), self.P, out)
+        return out
+
+
+def prepare(scene, particles, kernel, eos, boundary, integrator, cfg, fluid, lay) -> PreparedEngine:
+    """Build the engine of one case for the layout ``lay`` (porosph.plan.layout)."""
+    dim = scene.dim
+    t0 = time.perf_counter()
+    ns = particles.x_solid.shape[0]
+    mod = build_module(kernel, eos, boundary, integrator, dim, ns > 0,
+                       solid_pressure=cfg["boundary"].get("pressure", "fixed"),
+                       advect=lay.mode == "eulerian")
+    t_import = time.perf_counter() - t0
+    lo, L, per, nlat = scene.box(lay.support)
+    P = _params(scene, particles, kernel, boundary, cfg, fluid, lay, lo, L, per)
+    dtype = np.dtype(cfg["run"]["precision"])      # the engine specialises on it
+    S = initial_state(particles.x_fluid, P.nc, fluid.density, dtype)
+    cell_lo, cell_hi = scene.geometry.cell(lay.dx, lay.support)
+    eng = PreparedEngine(
+        module=mod, P=P, S=S, ST=None, dim=dim, dx=lay.dx, h=lay.h, support=lay.support,
+        lo=lo, L=L, periodic=per, lattice_shape=nlat, mass=fluid.density * lay.dx**dim,
+        cell_volume=float(np.prod(cell_hi - cell_lo)), force_direction=fluid.force_direction,
+        kernel=kernel, boundary=boundary, mode=lay.mode, damping_rate=0.0,
+        timings={"module_import_s": t_import})
+    tc = time.perf_counter()
+    mod.fluid_wall_distances(S.x, P, np.zeros(S.x.shape[0]))
+    _static_wall_data(eng, scene)
+    mod.build_cells(S, eng.P)
+    if lay.fixed:
+        eng.ST = stencil(eng)
+    eng.timings["static_setup_s"] = time.perf_counter() - tc
+    return eng
+
+
+def _params(scene, particles, kernel, boundary, cfg, fluid, lay, lo, L, per) -> Params:
+    """The fixed parameters; the equation of state's and the solid pressure follow the plan
+    (PreparedEngine.set_plan)."""
+    dim, rc, h = scene.dim, lay.support, lay.h
+    # Cell grid: cell edge >= support radius, at least 3 cells per periodic axis.
+    nc = np.maximum(np.floor(L / rc).astype(np.int64), 1)
+    for d in range(dim):
+        if per[d] and nc[d] < 3:
+            raise ConfigError(f"periodic box edge {L[d]:.4g} m along axis {d} is "
+                              f"shorter than 3 kernel supports ({3 * rc:.4g} m)")
+    cs = L / nc
+    nc3 = pad3(nc, dim, 1).astype(np.int64)
+    ncells = int(np.prod(nc3))
+    sdf, sdf_lo, sdf_h, sdf_n = scene.sdf_grid(rc)
+    xs = np.ascontiguousarray(particles.x_solid, dtype=np.float64)
+    if xs.shape[0] == 0:
+        xs = np.zeros((0, dim))
+    n1 = max(xs.shape[0], 1)
+    return Params(
+        xs=xs, ds=np.zeros(n1), psol=np.zeros(n1), qsol=np.zeros(n1), vsol=np.zeros((n1, 3)),
+        g_ptr=np.zeros(xs.shape[0] + 1, np.int64), g_idx=np.zeros(1, np.int64),
+        g_w=np.zeros(1), s_start=np.zeros(ncells, np.int64),
+        s_count=np.zeros(ncells, np.int64), s_order=np.zeros(n1, np.int64),
+        lo=pad3(lo, dim), L=pad3(L, dim, 1.0), cs=pad3(cs, dim, 1.0), nc=nc3,
+        per=pad3(per.astype(np.int64), dim, 0).astype(np.int64),
+        sdf=sdf, sdf_lo=pad3(sdf_lo, dim), sdf_h=pad3(sdf_h, dim, 1.0),
+        sdf_n=pad3(sdf_n, dim, 1).astype(np.int64),
+        m=float(fluid.density * lay.dx**dim), h=float(h),
+        sigma_h=float(kernel.sigma[dim] / h**dim), mu=float(fluid.dynamic_viscosity),
+        eta2=float(cfg["viscous_eta"] * h**2), rho0=float(fluid.density), ps=0.0,
+        eos=np.zeros(2), bnd=boundary.make_params(cfg["boundary"]),
+        body=pad3(np.asarray(fluid.body_force, dtype=np.float64), dim))
+
+
+def initial_state(x, nc3, rho0, dtype) -> State:
+    """The fluid at rest at the positions x."""
+    nf = x.shape[0]
+    dim = x.shape[1]
+    ncells = int(np.prod(nc3))
+    return State(
+        x=np.array(x, dtype=np.float64, order="C", copy=True),
+        v=np.zeros((nf, dim), dtype), rho=np.full(nf, rho0, dtype),
+        a=np.zeros((nf, dim), dtype), drho=np.zeros(nf, dtype), p=np.zeros(nf, dtype),
+        cell_of=np.zeros(nf, np.int64), cell_start=np.zeros(ncells, np.int64),
+        cell_count=np.zeros(ncells, np.int64), order=np.zeros(nf, np.int64))
+
+
+def _static_wall_data(eng: PreparedEngine, scene):
+    """What the walls fix for the whole run, from the fluid at rest on its lattice: the solid
+    cell list, the boundary model's static data (kernel-sum depths, mirror-ghost weights) and
+    the largest viscous damping rate, which bounds the time step."""
+    mod, P, S0 = eng.module, eng.P, eng.S
+    mod.build_cells_arrays(P.xs, P, np.zeros(P.xs.shape[0], np.int64), P.s_start, P.s_count,
+                           P.s_order)
+    mod.build_cells(S0, P)
+    if eng.n_solid and eng.boundary.static_data is not None:
+        eng.P = eng.boundary.static_data(eng, scene)
+    lam = np.zeros(eng.n_fluid)
+    mod.viscous_diagonal(S0, eng.P, lam)
+    eng.damping_rate = float(lam.max()) if lam.size else 0.0
+
+
+def stencil(eng: PreparedEngine) -> Stencil:
+    """The lattice stencil of the fixed particles: every particle sits on the site
+    lo + (g + 1/2) dx of the box lattice, and its neighbours are the sites at the integer
+    offsets o with |o| dx inside the support; r = -o dx, so the kernel values are per-offset
+    constants."""
+    from porosph.engine.stencil_pairs import solid_fluid_pairs
+    dim, dx, lo, kernel, h, rc = eng.dim, eng.dx, eng.lo, eng.kernel, eng.h, eng.support
+    n = pad3(eng.lattice_shape, dim, 1).astype(np.int64)
+
+    def sites(x):
+        g = np.zeros((x.shape[0], 3), np.int64)
+        if x.shape[0]:
+            g[:, :dim] = np.rint((x - lo) / dx - 0.5).astype(np.int64)
+            if np.abs(lo + (g[:, :dim] + 0.5) * dx - x).max() > 1e-6 * dx:
+                raise RuntimeError("fixed-particle modes need particles on the lattice sites")
+        return g
+    fsite, ssite = sites(eng.S.x), sites(eng.P.xs)
+    site = np.full(int(np.prod(n)), -1, np.int64)
+    flat = lambda g: g[:, 0] + n[0] * (g[:, 1] + n[1] * g[:, 2])
+    site[flat(fsite)] = np.arange(eng.n_fluid)
+    site[flat(ssite)] = -np.arange(eng.n_solid) - 2
+    R = int(math.ceil(rc / dx))
+    rng = np.arange(-R, R + 1)
+    grids = np.meshgrid(*([rng] * dim), indexing="ij")
+    off = np.zeros((grids[0].size, 3), np.int64)
+    for d in range(dim):
+        off[:, d] = grids[d].ravel()
+    r = -off * dx
+    rr2 = (r * r).sum(axis=1)
+    keep = (rr2 > 0) & (rr2 < rc**2)
+    off, r, rr2 = off[keep], np.ascontiguousarray(r[keep]), rr2[keep]
+    rr = np.sqrt(rr2)
+    sig = kernel.sigma[dim] / h**dim
+    q = rr / h
+    W = np.array([sig * kernel.f(v) for v in q])
+    F = np.array([sig / h * kernel.dfdq(v) for v in q]) / rr
+    if off.shape[0] > np.iinfo(np.int16).max:     # the lists store offsets as int16
+        raise ConfigError(f"kernel support of {off.shape[0]} lattice offsets: the creeping "
+                          f"mode's neighbour lists hold at most {np.iinfo(np.int16).max} "
+                          "(lower h/dx or use run.mode: dynamic)")
+    site, fsite, ssite = site.astype(np.int32), fsite.astype(np.int32), ssite.astype(np.int32)
+    s_ptr, s_nbr, s_off = solid_fluid_pairs(site, n, ssite, off, eng.P.per, dim)
+    return Stencil(site=site, n=n, fsite=fsite, ssite=ssite, off=off, r=r, rr2=rr2, rr=rr,
+                   F=F, W=W, s_ptr=s_ptr, s_nbr=s_nbr, s_off=s_off)

@@ -1,0 +1,40 @@
+"""Checkpoints of time marching: the fluid state, time, step and history, with the physics
+part of the config that wrote them (a checkpoint of another case is refused)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from porosph.config import ConfigError
+from porosph.io import atomic_save_npz
+
+# Run-control keys that may differ between an interrupted run and its resumption.
+RESUME_FREE = ("max_steps", "max_time", "checkpoint_seconds", "progress_seconds",
+               "threads", "tolerance", "stop", "end_time", "snapshots")
+
+
+def physics_key(config) -> str:
+    cfg = json.loads(json.dumps(config))
+    for k in RESUME_FREE:
+        cfg["run"].pop(k, None)
+    cfg.pop("output", None)
+    return json.dumps(cfg, sort_keys=True)
+
+
+def save_checkpoint(path, S, t, step, history, config):
+    atomic_save_npz(path, x=S.x, v=S.v, rho=S.rho, a=S.a, drho=S.drho,
+                    t=np.array(t), step=np.array(step),
+                    history=np.array(json.dumps(history)),
+                    config=np.array(physics_key(config)))
+
+
+def load_checkpoint(path, S, config):
+    """Fill the state S from the checkpoint; returns (t, step, history)."""
+    with np.load(path, allow_pickle=False) as z:
+        if str(z["config"]) != physics_key(config):
+            raise ConfigError(f"{path}: checkpoint was written for a different config; "
+                              "remove it or run without --resume")
+        for name in ("x", "v", "rho", "a", "drho"):
+            getattr(S, name)[:] = z[name]
+        return float(z["t"]), int(z["step"]), json.loads(str(z["history"]))

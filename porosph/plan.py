@@ -1,0 +1,253 @@
+"""The run plan: every number that says how a case is run, decided in one place.
+
+From the resolved config, the scene (geometry and spacing), the fluid and the components,
+this module decides, once, what the engine, the solvers, the outputs and ``summary.json`` all
+read:
+
+- :func:`layout` (before the engine exists): the smoothing length h, the kernel support, the
+  a-priori Reynolds numbers and the mode (creeping, eulerian or dynamic), which fixes the
+  terms the engine is generated with;
+- :func:`make_plan` (after the engine has measured the largest viscous damping rate of the
+  walls): the sound speed c, the time step dt and what limits it, the step scheme, the
+  steady-state window and the chunking.
+
+Nothing here allocates particles or touches compiled code; the flow scales of a geometry (its
+a-priori velocity, the force for a target Reynolds number) are here too, from what the
+geometry says of its shape.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from porosph.config import ConfigError
+from porosph.fluid import time_step
+
+# modes whose particles stay at their lattice sites (pairs from the stencil)
+FIXED_MODES = ("creeping", "eulerian")
+
+
+# --------------------------------------------------------------------------------------------
+# Flow scales of a geometry
+# --------------------------------------------------------------------------------------------
+
+def velocity_scale(geometry, fluid) -> float:
+    """A-priori peak fluid speed, for the sound-speed rule and the cell Reynolds number."""
+    return geometry.velocity_scale(fluid.nu, fluid.force_magnitude)
+
+
+def reynolds_estimate(geometry, fluid) -> float:
+    """A-priori Re in the definition a target ``fluid.reynolds`` uses (U = k f / nu
+    superficial, Re = U l / nu), so that a case set to Re = 0.01 is estimated at 0.01 whatever
+    its porosity; geometries without an a-priori k use their velocity scale."""
+    try:
+        return geometry.reynolds_for_force(fluid.force_magnitude, fluid.nu)
+    except NotImplementedError:
+        return velocity_scale(geometry, fluid) * geometry.characteristic_length / fluid.nu
+
+
+def resolve_body_force(cfg: dict, geometry, fluid):
+    """``fluid.reynolds`` given: |f| from the geometry's a-priori permeability, f's direction
+    from ``fluid.body_force``. Returns the fluid with that force and writes it into ``cfg``
+    (the resolved config records the force that ran)."""
+    fc = cfg["fluid"]
+    re = fc.get("reynolds")
+    if re is None:
+        return fluid
+    mag = geometry.force_for_reynolds(re, fluid.nu)
+    f = mag * np.asarray(fc["body_force"], float) / np.linalg.norm(fc["body_force"])
+    fc["body_force"] = [float(x) for x in f]
+    return dataclasses.replace(fluid, body_force=tuple(fc["body_force"]))
+
+
+# --------------------------------------------------------------------------------------------
+# Layout: spacing, support and mode (what the engine is generated for)
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Layout:
+    dim: int
+    dx: float                       # particle spacing, m
+    h: float                        # smoothing length, m
+    support: float                  # kernel support radius rc = support(kernel) h, m
+    mode: str                       # creeping, eulerian or dynamic (auto resolved)
+    reynolds_estimate: float        # a-priori Re (definition of fluid.reynolds)
+    cell_reynolds_estimate: float   # a-priori U_peak h / nu
+    velocity_scale: float           # a-priori peak speed, m/s
+
+    @property
+    def fixed(self) -> bool:
+        return self.mode in FIXED_MODES
+
+
+def layout(cfg: dict, scene, fluid, kernel, boundary, n_solid_total: int) -> Layout:
+    """Spacing, support and mode. ``n_solid_total``: solid lattice sites before culling."""
+    dx = scene.dx
+    h = cfg["kernel"]["h_over_dx"] * dx
+    geo = scene.geometry
+    vscale = velocity_scale(geo, fluid)
+    re = reynolds_estimate(geo, fluid)
+    cell_re = vscale * h / fluid.nu
+    mode = choose_mode(cfg, re, cell_re, n_solid_total, boundary)
+    return Layout(scene.dim, dx, h, kernel.support * h, mode, re, cell_re, vscale)
+
+
+def choose_mode(cfg, re, cell_re, n_solid_total, boundary) -> str:
+    """The cheapest mode that models the scene (docs/theory.md, "Modes"): creeping (Stokes,
+    fixed particles) up to run.creeping_reynolds; eulerian (fixed particles with the
+    advection terms) while the a-priori cell Reynolds number U h / nu stays at most
+    run.eulerian_cell_reynolds, where central (SPH) advection is free of wiggles (Patankar
+    1980, sec. 5.2: |Pe_h| <= 2); dynamic (Lagrangian, particles move) above."""
+    run = cfg["run"]
+    mode = run["mode"]
+    if mode == "auto":
+        if not n_solid_total:
+            mode = "dynamic"
+        elif re <= run["creeping_reynolds"]:
+            mode = "creeping"
+        elif cell_re <= run["eulerian_cell_reynolds"]:
+            mode = "eulerian"
+        else:
+            mode = "dynamic"
+    if mode in FIXED_MODES and not n_solid_total:
+        raise ConfigError(f"run.mode: {mode} needs a geometry with solid walls (a body "
+                          "force in a periodic box without solid has no steady state)")
+    if boundary.needs_fixed_particles and mode not in FIXED_MODES:
+        raise ConfigError(
+            f"boundary: {boundary.name} interpolates at fixed mirror images, so it "
+            f"needs fixed particles (run.mode: creeping or eulerian), not run.mode: {mode}"
+            + (" (chosen by run.mode: auto from the Reynolds number)"
+               if run["mode"] == "auto" else "")
+            + "; for moving particles use boundary: morris")
+    return mode
+
+
+# --------------------------------------------------------------------------------------------
+# The run plan: sound speed, time step, step scheme, window and chunks
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunPlan:
+    layout: Layout
+    sound_speed: float              # c, m/s
+    dt: float                       # s
+    dt_limited_by: str              # cfl, viscous, force, given, damping (walls), ...
+    split_step: bool                # density advanced from the new velocities
+    window: float                   # steady-state window, s
+    chunk_steps: int                # steps per compiled chunk
+    viscous_time: float             # l^2 / nu, s
+    damping_rate: float | None      # largest viscous damping rate lambda_max, 1/s
+
+    def __getattr__(self, name):        # the layout's fields read as the plan's own
+        if name == "layout":
+            raise AttributeError(name)
+        return getattr(self.layout, name)
+
+    def describe(self) -> dict:
+        """The plan as summary.json records it."""
+        lay = self.layout
+        return {"mode": lay.mode, "dx": lay.dx, "h": lay.h, "support": lay.support,
+                "sound_speed": self.sound_speed, "dt": self.dt,
+                "dt_limited_by": self.dt_limited_by, "split_step": self.split_step,
+                "window": self.window, "chunk_steps": self.chunk_steps,
+                "reynolds_estimate": lay.reynolds_estimate,
+                "cell_reynolds_estimate": lay.cell_reynolds_estimate,
+                "damping_rate": self.damping_rate}
+
+
+def make_plan(lay: Layout, cfg: dict, scene, fluid, n_fluid: int, box_edges,
+              damping_rate: float | None, integrator=None) -> RunPlan:
+    """Sound speed, time step, step scheme, window and chunking.
+
+    ``box_edges``: the periodic box's edge lengths (m); ``damping_rate``: the largest viscous
+    damping rate of the prepared engine (its walls included), which bounds dt where dt is not
+    given; ``integrator``: its spec, for moving particles (whether it has a split step)."""
+    geo = scene.geometry
+    ts = cfg["time_step"]
+    # The pressure that balances the body force builds up over the cell, so Morris' rule
+    # takes the cell's reference length (plates: the gap).
+    c = fluid.sound_speed_for(lay.velocity_scale, geo.reference_length)
+    if ts["dt"] is not None:
+        dt, limit = ts["dt"], "given"
+    else:
+        dt, limit = time_step(lay.h, c, fluid.nu, fluid.force_magnitude, ts["cfl"],
+                              ts["viscous"], ts["force"])
+        c = _raised_sound_speed(c, dt, limit, lay, fluid, ts)
+        c, dt, limit = _balanced_pressure_relaxation(c, dt, limit, lay, geo, fluid, ts,
+                                                     box_edges)
+        if damping_rate is not None and damping_rate > 0:
+            dt_damp = ts["damping"] / damping_rate
+            if dt_damp < dt:
+                # c stays at the value the viscous limit allows: raising it to the damping
+                # limit too puts the acoustic and the wall-damping modes both at their
+                # bounds, which is unstable (measured: cubic spline, Morris without cap).
+                dt, limit = dt_damp, "damping (walls)"
+    viscous_time = geo.characteristic_length**2 / fluid.nu
+    window = cfg["run"]["window"] or 0.05 * viscous_time
+    # The one-pass step advances the acoustic pair (v, rho) as forward Euler, stable while
+    # viscous damping outweighs it (measured: dt c^2 / nu up to about 1); past 0.75 the
+    # split step, stable to the CFL limit (docs/theory.md, "The split step")
+    split = ts["split_step"]
+    split_step = split == "on" or (split == "auto" and dt * c**2 / fluid.nu > 0.75)
+    if split_step and not lay.fixed and integrator is not None and not integrator.has_split:
+        if split == "on":
+            raise ConfigError(f"time_step.split_step = on: integrator '{integrator.name}' has "
+                              "no split step (run_chunk_split); use split_step: off or auto")
+        split_step = False
+    chunk = cfg["run"]["chunk_steps"] or default_chunk(window, dt, n_fluid)
+    return RunPlan(lay, c, dt, limit, split_step, window, chunk, viscous_time,
+                   damping_rate if ts["dt"] is None else None)
+
+
+def default_chunk(window: float, dt: float, n_fluid: int) -> int:
+    """Steps per compiled chunk: 20 per steady-state window, but at least about 2e5
+    particle-steps (a few ms of work, so Python between chunks stays negligible) while
+    keeping two samples per window."""
+    per_window = window / dt
+    n = max(per_window / 20, min(2e5 / max(n_fluid, 1), per_window / 2), 10)
+    # never fewer than two samples per window: the steady test needs them (a window of
+    # under 20 steps, e.g. a dilute lattice at a coarse resolution, ran to max_steps)
+    if n > per_window / 2:
+        n = max(math.floor(per_window / 2), 1)
+    return int(min(2000, round(n)))
+
+
+def _raised_sound_speed(c, dt, limit, lay, fluid, ts):
+    """With fluid.sound_speed null, Morris' rule gives the smallest c that keeps the density
+    variation near delta. Where another limit (viscous, body force) sets a smaller time step
+    than the acoustic one, c is raised until the acoustic limit meets it (the wall-damping
+    bound lowers dt further and leaves c alone): the same steps, a stiffer (more nearly
+    incompressible) fluid, and a pressure field that relaxes through the pores c^2 times
+    faster (its diffusivity in a porous medium is k rho c^2 / mu). At low Reynolds number this
+    is what sets the time to steady state (docs/theory.md)."""
+    if fluid.sound_speed is not None or limit in ("cfl", "given"):
+        return c
+    return max(c, ts["cfl"] * lay.h / dt)
+
+
+def _balanced_pressure_relaxation(c, dt, limit, lay, geo, fluid, ts, box_edges):
+    """Fixed modes, fluid.sound_speed null: in a tight medium Morris' rule sets dt by the
+    acoustic limit, and the pressure then relaxes by Darcy diffusion (diffusivity
+    k c^2 / (nu phi)) over the cell in T_p = L^2 nu phi / (4 pi^2 k c^2), far slower than the
+    flow in the pores relaxes (T_v = k / (nu phi), the Brinkman time). Steps to steady state
+    go as max(T_p, T_v) / dt with dt = cfl h / c, so T_p / dt falls as 1/c: c is raised until
+    T_p = T_v, c = L nu phi / (2 pi k) with the geometry's a-priori k (docs/theory.md). Same
+    CFL (same stability), a stiffer fluid, fewer steps; nothing changes where the viscous
+    limit already sets dt with the c that meets it (open media)."""
+    if not lay.fixed or fluid.sound_speed is not None:
+        return c, dt, limit
+    try:
+        k = float(geo.permeability_estimate())
+    except NotImplementedError:
+        return c, dt, limit
+    phi = float(geo.porosity)
+    c_bal = float(np.max(box_edges[: lay.dim])) * fluid.nu * phi / (2 * math.pi * k)
+    if not math.isfinite(c_bal) or c_bal <= c:
+        return c, dt, limit
+    dt_ac = ts["cfl"] * lay.h / c_bal
+    if dt_ac < dt:
+        return c_bal, dt_ac, "cfl (c raised to balance pressure relaxation)"
+    return c_bal, dt, limit

@@ -1,0 +1,169 @@
+"""The result of a run: permeability, porosity, Reynolds number, convergence history,
+timings and the final fluid state; ``summary()`` is what ``summary.json`` holds."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+MILLIDARCY_M2 = 9.869233e-16     # 1 mD in m^2 (1 darcy = 9.869233e-13 m^2)
+
+
+@dataclass
+class Result:
+    permeability: float                  # m^2, along the body force
+    porosity: float | None
+    reynolds: float
+    reynolds_definition: str
+    steps: int
+    simulated_time: float
+    wall_seconds: float
+    converged: bool
+    n_fluid: int
+    n_solid: int
+    n_solid_culled: int
+    superficial_velocity: float          # m/s, mean over the whole cell, solid counted as zero
+    intrinsic_velocity: float            # m/s, mean over the pore space
+    dt: float
+    dt_limited_by: str
+    sound_speed: float
+    h: float
+    dx: float
+    timings: dict
+    history: list
+    config: dict
+    x_fluid: np.ndarray = field(repr=False, default=None)
+    v_fluid: np.ndarray = field(repr=False, default=None)
+    rho_fluid: np.ndarray = field(repr=False, default=None)
+    p_fluid: np.ndarray = field(repr=False, default=None)
+    x_solid: np.ndarray = field(repr=False, default=None)
+    solid_pressure: float = 0.0
+    snapshots: list = field(repr=False, default_factory=list)   # [{time, step, x, v, rho}]
+    # Transient extrapolation (run.extrapolate): k is then mu/(rho0 f) U_inf; the marched k
+    # is the one of the final field.
+    permeability_marched: float | None = None
+    extrapolation: dict | None = None
+    mode: str = "dynamic"                # dynamic, creeping or eulerian (auto resolved)
+    step_scheme: str = ""                # the integrator's, or the fixed modes' one_pass/split
+    warnings: list = field(default_factory=list)
+    # the wall model's own record (mirror: how many solid particles' ghost velocities come
+    # from each continuation, porosph.boundaries.mirror.KIND_NAMES)
+    wall_model: dict | None = None
+    plan: dict | None = None             # the run plan (porosph.plan.RunPlan.describe)
+
+    @property
+    def permeability_mD(self):
+        return self.permeability / MILLIDARCY_M2
+
+    def summary(self) -> dict:
+        cfg = self.config
+        return {
+            "permeability": self.permeability,
+            "permeability_mD": self.permeability_mD,
+            "permeability_formula": "k = mu / (rho0 |f|) * U, U = (1/V_cell) sum_fluid "
+                                    "(m_i/rho_i) v_i . f/|f| (Darcy's law for force-driven flow)",
+            "porosity": self.porosity,
+            "reynolds": self.reynolds,
+            "reynolds_definition": self.reynolds_definition,
+            "superficial_velocity": self.superficial_velocity,
+            "intrinsic_velocity": self.intrinsic_velocity,
+            "permeability_marched": self.permeability_marched,
+            "extrapolation": self.extrapolation,
+            "mode": self.mode,
+            "step_scheme": self.step_scheme,
+            "warnings": self.warnings,
+            "steps": self.steps,
+            "simulated_time": self.simulated_time,
+            "wall_seconds": self.wall_seconds,
+            "converged": self.converged,
+            "n_fluid": self.n_fluid,
+            "n_solid": self.n_solid,
+            "n_solid_culled": self.n_solid_culled,
+            "wall_model": self.wall_model,
+            "kernel": cfg["kernel"]["type"],
+            "boundary": cfg["boundary"]["type"],
+            "integrator": cfg["integrator"]["type"],
+            "eos": cfg["eos"]["type"],
+            "dt": self.dt,
+            "dt_limited_by": self.dt_limited_by,
+            "sound_speed": self.sound_speed,
+            "h": self.h,
+            "dx": self.dx,
+            "timings": self.timings,
+            "plan": self.plan,
+            "config": cfg,
+        }
+
+
+def build_result(engine, plan, loop, fluid, geometry, config, n_solid_total, wall_seconds,
+                 timings) -> Result:
+    """The Result of a finished march: k from Darcy's law for force-driven flow (Bear 1972),
+    from the transient extrapolation where the run stopped on it."""
+    S = engine.S
+    U = engine.superficial_velocity()
+    mu, rho0, F = fluid.dynamic_viscosity, fluid.density, fluid.force_magnitude
+    k = mu / (rho0 * F) * U
+    k_marched, extra = None, None
+    last = loop.history[-1] if loop.history else {}
+    run = config["run"]
+    if (run["extrapolate"] and loop.converged and last.get("U_inf_change") is not None
+            and run["stop"] == "steady"):
+        k_marched = k
+        U = last["U_inf"]
+        k = mu / (rho0 * F) * U
+        extra = {"method": "Aitken delta^2 on U(t) samples one window apart, "
+                           "U = U_inf + A exp(-t/tau)",
+                 "U_inf": U, "tau": last["tau"], "window": plan.window,
+                 "error_estimate": last["U_inf_change"],
+                 "error_estimate_definition": "max over the last two windows of "
+                                              "|U_inf(t) - U_inf(t - n window)| / |U_inf|"}
+    vol_fluid = float(np.sum(engine.mass / S.rho))
+    re, redef = geometry.reynolds(S.v @ engine.force_direction, U, fluid.nu)
+    fixed = plan.mode in ("creeping", "eulerian")
+    return Result(
+        permeability=k, porosity=geometry.porosity, reynolds=re, reynolds_definition=redef,
+        steps=loop.step, simulated_time=loop.t, wall_seconds=wall_seconds,
+        converged=loop.converged, n_fluid=engine.n_fluid, n_solid=engine.n_solid,
+        n_solid_culled=n_solid_total - engine.n_solid, superficial_velocity=U,
+        intrinsic_velocity=U * engine.cell_volume / vol_fluid, dt=plan.dt,
+        dt_limited_by=plan.dt_limited_by, sound_speed=plan.sound_speed, h=plan.h, dx=plan.dx,
+        timings=timings, history=loop.history, config=config,
+        x_fluid=S.x.copy(), v_fluid=S.v.copy(), rho_fluid=S.rho.copy(), p_fluid=S.p.copy(),
+        x_solid=engine.P.xs.copy(), solid_pressure=engine.P.ps,
+        permeability_marched=k_marched, extrapolation=extra, mode=plan.mode,
+        wall_model=engine.wall_model, plan=plan.describe(),
+        step_scheme=(("split" if plan.split_step else "one_pass") if fixed else
+                     config["integrator"]["type"] + (" (split)" if plan.split_step else "")))
+
+
+def flow_warnings(res: Result, plan, engine, fluid, run: dict) -> list:
+    """What the reader of a result must know: the flow left the creeping regime, the
+    eulerian mode's advection may oscillate, the run stopped before steady state."""
+    out = []
+    lim = run["creeping_reynolds"]
+    if res.reynolds > lim:
+        what = ("the creeping mode neglects inertia: run with run.mode: eulerian or dynamic"
+                if plan.mode == "creeping"
+                else "the permeability is no longer the intrinsic (Darcy) one")
+        out.append(f"measured {res.reynolds_definition.split('=')[0].strip()} = "
+                   f"{res.reynolds:.3g} above run.creeping_reynolds = {lim}: the flow left "
+                   f"the creeping regime; {what}. Lower the force or set fluid.reynolds.")
+    if plan.mode == "eulerian":
+        S = engine.S
+        vmax = float(np.sqrt((S.v**2).sum(axis=1)).max()) if engine.n_fluid else 0.0
+        pe = vmax * plan.h / fluid.nu
+        if pe > run["eulerian_cell_reynolds"]:
+            out.append(
+                f"measured cell Reynolds number u_max h / nu = {pe:.3g} above "
+                f"run.eulerian_cell_reynolds = {run['eulerian_cell_reynolds']}: central "
+                "SPH advection on fixed particles may oscillate; refine or run with "
+                "run.mode: dynamic.")
+    if not res.converged:
+        last = res.history[-1].get("relative_change") if res.history else None
+        out.append(
+            f"stopped at step {res.steps} (run.max_steps {run['max_steps']}, run.max_time "
+            f"{run['max_time']}) before the steady-state criterion was met (last "
+            f"change/window {last if last is None else f'{last:.2e}'} against "
+            f"run.tolerance {run['tolerance']}): the permeability is not the steady one; "
+            f"raise run.max_steps or resume from the checkpoint")
+    return out

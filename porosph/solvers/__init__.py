@@ -1,0 +1,2 @@
+"""Solvers of the prepared engine: time marching (``march``) with scheduled callbacks, the
+coarse-to-fine start (``start``)."""
