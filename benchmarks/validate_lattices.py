@@ -33,8 +33,8 @@ from porosph.analysis.lattices import FORMAL_ORDER as ORDER
 from porosph.analysis.lattices import TABLE_POROSITIES as POROSITIES
 from porosph.analysis.lattices import TOUCHING_POROSITY as TOUCHING
 from porosph.analysis.lattices import lattice_case as case
-from porosph.analysis.references import lattice_references, load_lbm_reference
 from porosph.analysis.lattices import lattice_key
+from porosph.analysis.references import lattice_references, load_lbm_reference
 from porosph.analysis.richardson import richardson
 from porosph.analysis.runstore import RunStore
 from porosph.reference import C_MAX, k_from_K, reference_permeability
@@ -112,6 +112,7 @@ def main(argv=None):
                         store.put({"lattice": lat, "porosity": phi, "resolution": n,
                                    "boundary": a.boundary, "cfl": cfl,
                                    "unstable": str(e).split(";")[0]})
+                        store.save()
                         break
                     cfl /= 2
             if r is None:
