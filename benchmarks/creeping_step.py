@@ -62,7 +62,7 @@ def _child(lattice, porosity, n, threads, steps):
     sim, r = timed(20 + steps)
     us = 1e6 * (times[20 + steps] - times[20]) / steps
     # pairs inside the support, from the lattice stencil of the last run
-    ST = sim._stencil(sim.state)
+    ST = sim.engine.ST
     n_off = ST.off.shape[0]
     site = ST.site
     fs = 0

@@ -56,7 +56,7 @@ def main(argv=None):
                 eps, by_kind, counts, nv = wall_force_error(sim, flow, oblique=obl)
                 row = {"lattice": lat, "porosity": phi, "resolution": n, "oblique": obl,
                        "sources": a.sources, "eps": eps, "eps_by_kind": by_kind,
-                       "counts": counts, "n_solid": int(sim.ns), "n_valid": nv}
+                       "counts": counts, "n_solid": int(sim.engine.n_solid), "n_valid": nv}
                 rows = [r for r in rows if (r["lattice"], round(r["porosity"], 9),
                                             r["resolution"], r["oblique"]) !=
                         (lat, round(phi, 9), n, obl)] + [row]

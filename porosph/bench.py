@@ -60,26 +60,26 @@ DEFAULT_CASES = ["poiseuille_80", "morris_lattice_100", "morris_lattice_100_eule
                  "morris_lattice_100_creeping", "sc_40_dynamic", "sc_40_creeping"]
 
 
-def _pairs_per_step(sim, S) -> int:
+def _pairs_per_step(eng) -> int:
     """Pair interactions a step evaluates: every fluid particle's fluid and solid neighbours
     inside the support (ordered pairs: the gather pass visits each fluid-fluid pair twice)."""
     import numpy as np
     from scipy.spatial import cKDTree
-    dim = sim.scene.dim
-    box = np.where(sim.per, sim.L, sim.L + 10 * sim.rc)[:dim]
-    wrap = lambda x: np.mod(x - sim.lo[:dim], box)
+    dim, rc, S = eng.dim, eng.support, eng.S
+    box = np.where(eng.periodic, eng.L, eng.L + 10 * rc)[:dim]
+    wrap = lambda x: np.mod(x - eng.lo[:dim], box)
     tf = cKDTree(wrap(S.x), boxsize=box)
-    n = tf.count_neighbors(tf, sim.rc * (1 - 1e-12)) - S.x.shape[0]
-    if sim.ns:
-        n += tf.count_neighbors(cKDTree(wrap(sim.P.xs), boxsize=box), sim.rc * (1 - 1e-12))
+    n = tf.count_neighbors(tf, rc * (1 - 1e-12)) - S.x.shape[0]
+    if eng.n_solid:
+        n += tf.count_neighbors(cKDTree(wrap(eng.P.xs), boxsize=box), rc * (1 - 1e-12))
     return int(n)
 
 
-def _engine_bytes(sim, S) -> int:
+def _engine_bytes(eng) -> int:
     """Bytes of every array the step loop touches (state, parameters, stencil)."""
     import numpy as np
     tot = 0
-    for bundle in (S, sim.P, getattr(sim, "ST", None)):
+    for bundle in (eng.S, eng.P, eng.ST):
         if bundle is None:
             continue
         for v in bundle:
@@ -109,7 +109,7 @@ def _one(case, kernel, steps, threads, resolution=None):
         return
     t = res.timings
     npart = res.n_fluid + res.n_solid
-    pairs = _pairs_per_step(sim, sim.state)
+    pairs = _pairs_per_step(sim.engine)
     print(json.dumps({
         "case": case, "kernel": kernel, "threads": t["threads"],
         "mode": res.mode + (" (split)" if "split" in res.step_scheme else ""),
@@ -119,7 +119,7 @@ def _one(case, kernel, steps, threads, resolution=None):
         "particle_steps_per_s": t["particle_steps_per_s"],
         "pairs_per_step": pairs,
         "pair_interactions_per_s": pairs * res.steps / t["stepping_s"],
-        "engine_bytes_per_particle": _engine_bytes(sim, sim.state) / npart,
+        "engine_bytes_per_particle": _engine_bytes(sim.engine) / npart,
         "rss_growth_bytes_per_particle": (rss1 - rss0) * 1024 / npart,
         "precision": cfg["run"].get("precision", "float64"), "U": res.superficial_velocity,
         "wall_s": res.wall_seconds}))

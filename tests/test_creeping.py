@@ -131,7 +131,7 @@ def test_creeping_equals_dynamic_at_low_reynolds():
         U[mode] = res.superficial_velocity
         if mode == "dynamic":
             moved = np.abs(res.x_fluid - sim.particles.x_fluid).max()
-            assert 0 < moved < 0.05 * sim.dx
+            assert 0 < moved < 0.05 * sim.layout.dx
     assert abs(U["creeping"] / U["dynamic"] - 1) < 1e-3, U
 
 

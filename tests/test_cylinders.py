@@ -86,6 +86,6 @@ def test_hexagonal_cell_is_fitted_to_the_lattice():
            "fluid": {"body_force": [1e-9, 0.0]}}
     sim = pph.Simulation.from_config(cfg)
     g = sim.scene.geometry
-    assert round(g.Ly / sim.dx) == 35 and abs(g.Ly / sim.dx - 35) < 1e-9
+    assert round(g.Ly / sim.layout.dx) == 35 and abs(g.Ly / sim.layout.dx - 35) < 1e-9
     assert abs(g.Ly / (math.sqrt(3) * g.L) - 1) < 0.5 / 34
     assert abs(g.solid_fraction - 0.3) < 1e-12

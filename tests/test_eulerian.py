@@ -58,17 +58,18 @@ def test_split_step_is_stable_where_the_one_pass_kick_is_not():
     one-pass run at a time step it is stable at (dt c^2 / nu = 1.0)."""
     sim = pph.Simulation.from_config(_case(50, 1.5e-7, mode="creeping"))
     res = sim.run(quiet=True)
-    assert sim.split_step and sim.dt * sim.c**2 / sim.fluid.nu > 1.2
+    plan = sim.plan
+    assert plan.split_step and plan.dt * plan.sound_speed**2 / sim.fluid.nu > 1.2
     small = pph.Simulation.from_config(dict(_case(50, 1.5e-7, mode="creeping"),
-                                            time_step={"dt": 1.0 * 1e-6 / sim.c**2,
+                                            time_step={"dt": 1.0 * 1e-6 / plan.sound_speed**2,
                                                        "split_step": "off"}))
     ref = small.run(quiet=True)
-    assert not small.split_step
+    assert not small.plan.split_step
     assert abs(res.permeability / ref.permeability - 1) < 1e-4
     # the one-pass kick at the split run's dt: unstable
     fwd = pph.Simulation.from_config(dict(_case(50, 1.5e-7, mode="creeping", stop="steps",
                                                 max_steps=20000),
-                                          time_step={"dt": sim.dt, "split_step": "off"}))
+                                          time_step={"dt": plan.dt, "split_step": "off"}))
     with pytest.raises(pph.SimulationUnstable):
         fwd.run(quiet=True)
 

@@ -39,7 +39,7 @@ def test_ghosts_continue_wall_profiles_exactly_on_plates(alpha, beta):
     assert (ss < 0).all() and G.shape == (xs.shape[0], xf.shape[0])
     ghost = G @ (alpha * sf + beta * sf**2)
     exact = alpha * ss + beta * ss**2
-    scale = abs(alpha) * sim.dx + abs(beta) * sim.dx**2
+    scale = abs(alpha) * sim.layout.dx + abs(beta) * sim.layout.dx**2
     assert np.abs(ghost - exact).max() <= 1e-8 * scale
 
 
@@ -52,7 +52,7 @@ def test_ghost_error_on_curved_walls_falls_with_resolution():
         G, xs, xf = ghost_matrix(sim)
         g = sim.scene.geometry
         e = G @ g.signed_distance(xf) - g.signed_distance(xs)
-        rms.append(float(np.sqrt(np.mean(e**2))) / sim.dx)
+        rms.append(float(np.sqrt(np.mean(e**2))) / sim.layout.dx)
     assert rms[0] < 0.003           # measured 0.0015 dx at 50 across
     assert rms[1] < 0.5 * rms[0]    # measured 0.00044 dx at 100 across
 
@@ -88,8 +88,10 @@ def test_chunks_keep_two_samples_per_steady_window():
            "resolution": 24, "kernel": "wendland_c2", "boundary": "mirror",
            "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01}}
     sim = pph.Simulation.from_config(cfg)
-    assert sim.window / sim.dt < 20
-    assert sim.chunk_steps * sim.dt <= 0.5 * sim.window
+    sim.prepare()
+    plan = sim.plan
+    assert plan.window / plan.dt < 20
+    assert plan.chunk_steps * plan.dt <= 0.5 * plan.window
 
 
 @pytest.mark.parametrize("lattice,porosity", [("sc", 0.55), ("fcc", 0.875)])
@@ -149,13 +151,11 @@ def test_unstable_run_names_under_resolved_pores():
     porosity 0.05 at 12^3: the fluid's mean wall distance under half a spacing)."""
     from porosph.analysis.lattices import lattice_case as case
     sim = pph.Simulation.from_config(case("bcc", 0.05, 12, boundary="mirror"))
-    sim._build_engine()
-    sim._static_wall_data(sim._initial_state())
-    hint = sim._wall_hint()
+    hint = sim.boundary.instability_hint(sim.prepare(), sim.particles)
     mean_d = float(hint.split("mean wall distance is ")[1].split(" dx")[0])
     assert 0.0 < mean_d < 0.5 and "boundary: morris" in hint
     sim = pph.Simulation.from_config(plates(10))
-    assert sim._wall_hint() == ""
+    assert sim.boundary.instability_hint(sim.prepare(), sim.particles) == ""
 
 
 def _acoustic_jacobian(boundary):
@@ -164,17 +164,14 @@ def _acoustic_jacobian(boundary):
     differences of the engine's pass, in the energy norm |v|^2 + (c / rho0)^2 |drho|^2."""
     from porosph.analysis.lattices import lattice_case as case
     sim = pph.Simulation.from_config(case("bcc", 0.05, 16, boundary=boundary))
-    sim._build_engine()
-    S = sim._initial_state()
-    sim.mod.fluid_wall_distances(S.x, sim.P, np.zeros(sim.nf))
-    sim._static_wall_data(S)
-    sim.mod.build_cells(S, sim.P)
-    nf, rho0, c = sim.nf, sim.fluid.density, sim.c
+    eng = sim.prepare()
+    S = eng.S
+    nf, rho0, c = eng.n_fluid, sim.fluid.density, sim.plan.sound_speed
 
     def rate(v, r):
         S.v[:] = v
         S.rho[:] = r
-        sim.mod.interact(S, sim.P)
+        eng.module.interact(S, eng.P)
         return np.concatenate([S.a.ravel(), S.drho])
     v0, r0 = S.v.copy(), S.rho.copy()
     base = rate(v0, r0)

@@ -25,7 +25,7 @@ def test_moving_particles_at_re_50_stable_only_with_the_split_step():
         pph.Simulation.from_config(cfg).run(quiet=True)
     sim = pph.Simulation.from_config(_cyl(50.0, 20, "auto", stop="steps", max_steps=5000))
     res = sim.run(quiet=True)
-    assert sim.split_step and res.step_scheme == "verlet (split)" and res.steps == 5000
+    assert sim.plan.split_step and res.step_scheme == "verlet (split)" and res.steps == 5000
     assert np.abs(res.rho_fluid / 1000.0 - 1).max() < 0.01
     assert res.reynolds > 5      # the flow did develop
 

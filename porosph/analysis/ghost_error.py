@@ -55,7 +55,7 @@ def wall_force_error(sim, flow, oblique=True):
         if not oblique:
             M.OBLIQUE_THETAS = ()
         G, xs, xf = M.ghost_matrix(sim)
-        kind = sim.ghost_kind.copy()
+        kind = sim.engine.ghost_kind.copy()
     finally:
         M.OBLIQUE_THETAS = saved
     geo = sim.scene.geometry
@@ -75,8 +75,8 @@ def wall_force_error(sim, flow, oblique=True):
     fq = -np.array([sim.kernel.dfdq(float(v)) for v in q]) / q
     ts = cKDTree(np.mod(xs, L), boxsize=L)
     tf = cKDTree(np.mod(xf[:, :3], L), boxsize=L)
-    C = ts.sparse_distance_matrix(tf, sim.rc * (1 - 1e-12), output_type="coo_matrix")
-    F = np.interp(C.data / sim.h, q, fq)
+    C = ts.sparse_distance_matrix(tf, sim.layout.support * (1 - 1e-12), output_type="coo_matrix")
+    F = np.interp(C.data / sim.layout.h, q, fq)
     Cj = np.bincount(C.row, weights=F, minlength=len(xs))
     ok = valid[C.row]
     D = float(np.sum(F[ok] * (uf[C.col[ok]] - us[C.row[ok]])))

@@ -1,7 +1,7 @@
 """Built-in boundary models for solid walls (docs/boundaries.md)."""
 from numba import njit
 
-from porosph.boundaries import BoundarySpec
+from porosph.boundaries import BoundarySpec, BoundaryTerms
 from porosph.config import Field
 from porosph.hookspec import hookimpl
 
@@ -25,11 +25,32 @@ def morris_factor(d_fluid, d_solid, params):
     return beta if beta < cap else cap
 
 
-@njit(cache=True, inline="always")
-def mirror_bound(d_fluid, d_solid, params):
-    # Mirror ghosts carry their own velocity (porosph.boundaries.mirror); the engine asks the
-    # factor only for the damping bound of the time step, which the setup stores as d_solid.
-    return d_solid
+# Mirror ghosts: solid particle j carries the flow continued through the wall,
+# vsol_j = sum_k g_jk v_k, the quadratic through the no-slip wall and two MLS samples along
+# its normal evaluated at its depth (porosph.boundaries.mirror, which computes the static
+# weights g; Marrone et al. 2011's fixed ghosts where only one sample fits), and the pair's
+# velocity difference is v_i - vsol_j; ds_j (static data) bounds the damping.
+MIRROR_TERMS = BoundaryTerms(
+    solid_pass="""\
+gptr = P.g_ptr
+gidx = P.g_idx
+gw = P.g_w
+for js in prange(xs.shape[0]):
+    u0 = 0.0
+    u1 = 0.0
+    u2 = 0.0
+    for kk in range(gptr[js], gptr[js + 1]):
+        k = gidx[kk]
+        w = gw[kk]
+        u0 += w * vf[k, 0]
+        u1 += w * vf[k, 1]
+        if D == 3:
+            u2 += w * vf[k, 2]
+    vsol[js, 0] = u0
+    vsol[js, 1] = u1
+    vsol[js, 2] = u2""",
+    solid_velocity="w0 = vi0 - vsol[j, 0]\nw1 = vi1 - vsol[j, 1]\nw2 = vi2 - vsol[j, 2]",
+    damping="beta = ds[j]")
 
 
 def kernel_sum_depths(engine, scene):
@@ -84,7 +105,7 @@ def porosph_boundaries():
                     "pressure": PRESSURE},
         ),
         BoundarySpec(
-            "mirror", mirror_bound, wall_distance="mirror", static_data=_mirror_static,
+            "mirror", None, wall_distance="none", terms=MIRROR_TERMS, static_data=_mirror_static,
             instability_hint=_mirror_hint, needs_fixed_particles=True,
             description="mirror ghosts: each solid particle carries the flow continued "
                         "through the wall, the quadratic through the no-slip wall and the "

@@ -362,7 +362,7 @@ def ghost_matrix(sim):
     (G, x_solid, x_fluid) with G a scipy.sparse CSR matrix (n_solid x n_fluid) such that the
     solid velocities are G @ v_fluid, built exactly as a run builds it."""
     from scipy.sparse import csr_matrix
-    if sim.boundary.static_data is None or sim.boundary.wall_distance != "mirror":
+    if sim.boundary.name != "mirror":
         raise ValueError(f"boundary {sim.boundary.name!r} has no ghost operator (use mirror)")
     eng = sim.prepare()
     P = eng.P

@@ -52,6 +52,9 @@ def _ref(fn):
 # boundary.pressure -> the engine's SOLID_PRESSURE constant (codegen: 0 p(rho0), 1 extrapolated,
 # 2 extrapolated with its adjoint in the continuity equation)
 _SOLID_PRESSURE = {"fixed": 0, "extrapolated": 1, "adjoint": 2}
+# boundary.wall_distance -> the engine's WALL_DISTANCE constant: which wall distance the
+# fused pass computes for a fluid particle near solids
+WALL_DISTANCE = {"none": 0, "geometry": 1, "kernel_sum": 2}
 
 
 def build_module(kernel, eos, boundary, integrator, dim: int, has_solids: bool,
@@ -63,9 +66,13 @@ def build_module(kernel, eos, boundary, integrator, dim: int, has_solids: bool,
     kmod, kf, ksrc = _ref(kernel.f)
     _, kdf, kdsrc = _ref(kernel.dfdq)
     emod, ef, esrc = _ref(eos.pressure)
-    bmod, bf, bsrc = _ref(boundary.factor)
-    wall_mode = {"none": 0, "geometry": 1, "kernel_sum": 2, "mirror": 3}[boundary.wall_distance] \
-        if has_solids else 0
+    terms = boundary.pass_terms
+    imports, bsrcs = [], []
+    for alias, fn in sorted(terms.functions.items()):
+        bmod, bf, bsrc = _ref(fn)
+        imports.append(f"from {bmod} import {bf} as {alias}")
+        bsrcs.append(bsrc)
+    wall_distance = WALL_DISTANCE[boundary.wall_distance] if has_solids else 0
     source = TEMPLATE
     subs = {
         "$DESCRIPTION": f"kernel={kernel.name} eos={eos.name} boundary={boundary.name} "
@@ -73,14 +80,14 @@ def build_module(kernel, eos, boundary, integrator, dim: int, has_solids: bool,
                         f"advect={bool(advect)}",
         "$KERNEL_MODULE": kmod, "$KERNEL_F": kf, "$KERNEL_DFDQ": kdf,
         "$EOS_MODULE": emod, "$EOS_FN": ef,
-        "$BOUNDARY_MODULE": bmod, "$BOUNDARY_FN": bf,
+        "$BOUNDARY_IMPORTS": "\n".join(imports),
         "$DIM": str(int(dim)), "$SUPPORT": repr(float(kernel.support)),
-        "$HAS_SOLIDS": str(bool(has_solids)), "$WALL_MODE": str(wall_mode),
+        "$HAS_SOLIDS": str(bool(has_solids)), "$WALL_DISTANCE": str(wall_distance),
         "$ADVECT": str(bool(advect)),
         "$SOLID_PRESSURE": str(_SOLID_PRESSURE[solid_pressure] if has_solids else 0),
-        "$INTERACT_SOURCE": codegen.interact_source(bool(fastmath),
-                                                    one_walk=has_solids and wall_mode != 2)
-                            + codegen.viscous_diagonal_source(),
+        "$INTERACT_SOURCE": codegen.interact_source(
+            bool(fastmath), one_walk=has_solids and wall_distance != 2, terms=terms)
+        + codegen.viscous_diagonal_source(terms),
         "$FASTMATH": str(bool(fastmath)),
         "$INTEGRATOR_SOURCE": integrator.source,
     }
@@ -88,7 +95,7 @@ def build_module(kernel, eos, boundary, integrator, dim: int, has_solids: bool,
         source = source.replace(k, subs[k])
     from porosph.engine import state as _state
     digest = hashlib.sha256("\n".join([
-        source, ksrc, kdsrc, esrc, bsrc, inspect.getsource(_state),
+        source, ksrc, kdsrc, esrc, *bsrcs, inspect.getsource(_state),
         numba.__version__, sys.version]).encode()).hexdigest()[:16]
     modname = f"porosph_engine_{digest}"
     if modname in _LOADED:

@@ -3,8 +3,11 @@
 Every pair loop of the engine is the same periodic cell-list walk around a point; ``pairs``
 emits it once with the loop body pasted in, so the interaction pass, the kernel-sum wall
 distances and any future pass share one neighbour search. Structural choices are the
-module's compile-time constants (``D``, ``WALL_MODE``, ``HAS_SOLIDS``, ``ADVECT``): the
+module's compile-time constants (``D``, ``WALL_DISTANCE``, ``HAS_SOLIDS``, ``ADVECT``): the
 generated code has no branch on which plugin is in use; numba removes the dead ``if`` arms.
+A boundary model contributes its own source (porosph.boundaries.BoundaryTerms): the velocity
+difference of a fluid-solid pair, the factor of the viscous diagonal and an optional pass over
+the solid particles before the fluid loop; the engine pastes them in unchanged.
 """
 from __future__ import annotations
 
@@ -227,7 +230,7 @@ if ADVECT:
     a1 += adv * v1
     a2 += adv * v2
     dr += adv * (rhoi - rhoj)
-if WALL_MODE == 2:
+if WALL_DISTANCE == 2:
     wf += whnorm * kernel_f(rr * hinv)
 """
 
@@ -249,60 +252,13 @@ F = fnorm * kernel_dfdq(rr * hinv) / rr
 qs -= m * (vf[j, 0] * r0 + vf[j, 1] * r1 + ((vf[j, 2] * r2) if D == 3 else 0.0)) * F
 """
 
-# The boundary model's factor for the pair (i fluid, j solid); for geometry distances d_B is
-# the depth of j behind the tangent plane at the wall point nearest to i (Morris et al. 1997,
-# sec. 2.4).
-BETA = """
-if WALL_MODE == 1:
-    beta = wall_factor(dwall, r0 * n0 + r1 * n1 + r2 * n2 - dwall, P.bnd)
-elif WALL_MODE == 2 or WALL_MODE == 3:
-    beta = wall_factor(dwall, ds[j], P.bnd)
-else:
-    beta = wall_factor(0.0, 0.0, P.bnd)
-"""
-
-# Mirror ghosts (WALL_MODE 3): solid particle j carries the flow continued through the wall,
-# vsol_j = sum_k g_jk v_k, the quadratic through the no-slip wall and two MLS samples along
-# its normal evaluated at its depth (porosph.boundaries.mirror, which computes the static
-# weights g; Marrone et al. 2011's fixed ghosts where only one sample fits); ds_j bounds the
-# damping.
-GHOST_VELOCITY = """
-    if WALL_MODE == 3:
-        gptr = P.g_ptr
-        gidx = P.g_idx
-        gw = P.g_w
-        for js in prange(xs.shape[0]):
-            u0 = 0.0
-            u1 = 0.0
-            u2 = 0.0
-            for kk in range(gptr[js], gptr[js + 1]):
-                k = gidx[kk]
-                w = gw[kk]
-                u0 += w * vf[k, 0]
-                u1 += w * vf[k, 1]
-                if D == 3:
-                    u2 += w * vf[k, 2]
-            vsol[js, 0] = u0
-            vsol[js, 1] = u1
-            vsol[js, 2] = u2
-"""
-
-# A static wall: v_j = 0 in the continuity equation; the boundary model's beta scales the
-# viscous velocity difference, v_ij = beta v_i (Morris et al. 1997, sec. 2.4), or the mirror
-# model's ghost velocity forms it, v_ij = v_i - vsol_j.
+# A static wall: v_j = 0 in the continuity equation; the boundary model's own term
+# (porosph.boundaries.BoundaryTerms.solid_velocity, pasted at $SOLID_VELOCITY) forms the
+# velocity difference w = v_i - v_j of the viscous term.
 SOLID_PAIR = """
 rr = math.sqrt(rr2)
 F = fnorm * kernel_dfdq(rr * hinv) / rr
-if WALL_MODE == 3:
-    # the ghost velocity of the mirror model (GHOST_VELOCITY)
-    w0 = vi0 - vsol[j, 0]
-    w1 = vi1 - vsol[j, 1]
-    w2 = vi2 - vsol[j, 2]
-else:
-""" + _indent(BETA, 4) + """
-    w0 = beta * vi0
-    w1 = beta * vi1
-    w2 = beta * vi2
+$SOLID_VELOCITY
 dr += m * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
 if SOLID_PRESSURE == 2:
     # the adjoint of the extrapolated solid pressure (_solid_pressure_pass): the density rate
@@ -340,10 +296,10 @@ def wall_distance_src(stencil: bool) -> str:
             n1 = 0.0
             n2 = 0.0
             near = True
-            if WALL_MODE == 1:
+            if WALL_DISTANCE == 1:
                 dwall, n0, n1, n2 = wall_distance(xi0, xi1, xi2, P)
                 near = dwall < rc
-            elif WALL_MODE == 2:
+            elif WALL_DISTANCE == 2:
                 # wall distance from kernel sums, d = kappa h (2 chi - 1), chi the fluid share
                 # of the particle's kernel sum (docs/boundaries.md)
                 wsum = 0.0
@@ -400,7 +356,7 @@ def _solid_pressure_pass(stencil: bool, pressure: bool = True, adjoint=True) -> 
 {store}"""
 
 
-def _interact(fastmath: bool, stencil: bool, one_walk: bool = False) -> str:
+def _interact(fastmath: bool, stencil: bool, one_walk: bool, terms) -> str:
     """The fused pass (pressures, solid pressures, density rate and acceleration), walking
     cells (``interact(S, P)``) or the fixed lattice's stencil (``interact_fixed(S, P, ST,
     density)``). The fixed lattice's split step uses only the acceleration of this pass and
@@ -408,7 +364,8 @@ def _interact(fastmath: bool, stencil: bool, one_walk: bool = False) -> str:
     false the solid pass skips the adjoint's Q_s, which only the density rate uses; the
     density rate this pass then leaves in S.drho is not the step's and is overwritten."""
     fluid_loop = pairs("f", FLUID_PAIR, 8, skip_self=True, stencil=stencil)
-    solid_loop = pairs("s", SOLID_PAIR, 16, stencil=stencil)
+    solid_pair = SOLID_PAIR.replace("$SOLID_VELOCITY", terms.solid_velocity.strip("\n"))
+    solid_loop = pairs("s", solid_pair, 16, stencil=stencil)
     neighbours = f"""\
         # ---- fluid neighbours ----------------------------------------------------------
 {fluid_loop}
@@ -421,9 +378,12 @@ def _interact(fastmath: bool, stencil: bool, one_walk: bool = False) -> str:
         # one walk for both kinds where the wall needs no fluid sum first
         neighbours = f"""\
 {_outdent(wall_distance_src(stencil), 4)}
-{stencil_both(FLUID_PAIR, SOLID_PAIR, 8, solid_test="near")}"""
+{stencil_both(FLUID_PAIR, solid_pair, 8, solid_test="near")}"""
     name, args = ("interact_fixed", "S, P, ST, density") if stencil else ("interact", "S, P")
     solid_pass = _solid_pressure_pass(stencil, adjoint="density" if stencil else True)
+    # the boundary model's own pass over the solid particles (e.g. mirror ghost velocities)
+    boundary_pass = (_indent(terms.solid_pass.strip("\n"), 4) + "\n") if terms.solid_pass \
+        else ""
     cell = SITE_OF_FLUID if stencil else CELL_OF_POINT
     return f'''
 @njit(cache=True, parallel=True, fastmath={fastmath})
@@ -446,7 +406,7 @@ def {name}({args}):
     inv_rho0_2 = 1.0 / (rho0 * rho0)
     psol = P.psol
     qsol = P.qsol
-{solid_pass}{GHOST_VELOCITY}    for i in prange(nf):
+{solid_pass}{boundary_pass}    for i in prange(nf):
         xi0 = xf[i, 0]
         xi1 = xf[i, 1]
         xi2 = xf[i, 2] if D == 3 else 0.0
@@ -584,11 +544,12 @@ def run_chunk_fixed_split(nsteps, dt, S, P, ST):
 """
 
 
-def interact_source(fastmath: bool, one_walk: bool = False) -> str:
+def interact_source(fastmath: bool, one_walk: bool, terms) -> str:
     """The pair passes. ``one_walk``: the fixed lattice's fused pass reads fluid and solid
     neighbours in one stencil walk (solids present, walls that need no fluid sum before the
     solid pairs, i.e. not kernel-sum walls)."""
-    return (_interact(fastmath, False) + _interact(fastmath, True, one_walk) + FIXED_CHUNK
+    return (_interact(fastmath, False, False, terms) + _interact(fastmath, True, one_walk, terms)
+            + FIXED_CHUNK
             + _density_rate(True) + FIXED_SPLIT_CHUNK + _density_rate(False)
             + _solid_kernel_distances())
 
@@ -620,18 +581,21 @@ VISC_DIAG_FLUID = """
 rr = math.sqrt(rr2)
 F = -fnorm * kernel_dfdq(rr * hinv) / rr
 lam += m * two_mu / (rhoi * rhof[j]) * rr2 * F / (rr2 + eta2)
-if WALL_MODE == 2:
+if WALL_DISTANCE == 2:
     wf += whnorm * kernel_f(rr * hinv)
 """
 
+# The boundary model's damping factor (BoundaryTerms.damping, pasted at $DAMPING_FACTOR)
+# scales the solid pair's share of the viscous diagonal.
 VISC_DIAG_SOLID = """
 rr = math.sqrt(rr2)
 F = -fnorm * kernel_dfdq(rr * hinv) / rr
-""" + BETA + """lam += m * two_mu / (rhoi * P.rho0) * rr2 * F / (rr2 + eta2) * beta
+$DAMPING_FACTOR
+lam += m * two_mu / (rhoi * P.rho0) * rr2 * F / (rr2 + eta2) * beta
 """
 
 
-def viscous_diagonal_source() -> str:
+def viscous_diagonal_source(terms) -> str:
     """The diagonal of the viscous operator per fluid particle: the damping rate lambda_i of
     dv_i/dt = -lambda_i v_i + ..., which bounds the explicit time step (dt lambda < 2 for
     Stormer-Verlet on a damping term). Walls with beta > 1 raise it near the wall."""
@@ -654,6 +618,6 @@ def viscous_diagonal(S, P, out):
         if HAS_SOLIDS:
 {WALL_DISTANCE}
             if near:
-{pairs("s", VISC_DIAG_SOLID, 16)}
+{pairs("s", VISC_DIAG_SOLID.replace("$DAMPING_FACTOR", terms.damping.strip(chr(10))), 16)}
         out[i] = lam
 '''

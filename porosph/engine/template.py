@@ -23,15 +23,15 @@ import numpy as np
 from numba import njit, prange
 from $KERNEL_MODULE import $KERNEL_F as kernel_f, $KERNEL_DFDQ as kernel_dfdq
 from $EOS_MODULE import $EOS_FN as eos_pressure
-from $BOUNDARY_MODULE import $BOUNDARY_FN as wall_factor
+$BOUNDARY_IMPORTS
 
 D = $DIM
 SUPPORT = $SUPPORT
 HAS_SOLIDS = $HAS_SOLIDS
 SOLID_PRESSURE = $SOLID_PRESSURE    # 0: p(rho0), 1: extrapolated from the fluid (Adami 2012),
                                 # 2: extrapolated, with its adjoint in the continuity eq.
-WALL_MODE = $WALL_MODE          # 0: none, 1: geometry (signed distance), 2: kernel sums,
-                                # 3: mirror ghosts (static interpolation weights)
+WALL_DISTANCE = $WALL_DISTANCE      # the fluid particle's wall distance: 0 none, 1 from the
+                                # distance field (with the normal), 2 from kernel sums
 ADVECT = $ADVECT             # Eulerian advection terms (fixed particles at finite Re)
 ZLO = -1 if D == 3 else 0
 ZHI = 2 if D == 3 else 1
