@@ -29,7 +29,7 @@ from porosph.analysis.lattices import lattice_case as case
 from porosph.analysis.lattices import lattice_key
 from porosph.analysis.richardson import richardson
 from porosph.analysis.runstore import RunStore
-from porosph.reference import reference_permeability
+from porosph.analysis.references import reference_permeability
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "validation"
 DATA = Path(__file__).resolve().parent / "results"

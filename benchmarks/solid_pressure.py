@@ -28,7 +28,7 @@ from porosph.analysis.lattices import lattice_case as case
 from porosph.analysis.lattices import lattice_key
 from porosph.analysis.runstore import RunStore
 from porosph.geometry.lattice import radius_for_porosity
-from porosph.reference import reference_permeability
+from porosph.analysis.references import reference_permeability
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "results"

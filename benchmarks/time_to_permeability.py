@@ -26,7 +26,7 @@ ONE = r'''
 import json, sys, time
 t0 = time.perf_counter()
 import porosph as pph
-from porosph.reference import reference_permeability
+from porosph.analysis.references import reference_permeability
 n, variant = int(sys.argv[1]), sys.argv[2]
 
 

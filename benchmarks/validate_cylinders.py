@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import porosph as pph
+from porosph.analysis.fem import fem_reference
 from porosph.reference import cylinders_square_sa
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,7 +118,7 @@ def main(argv=None):
                     print(f"Morris lattice {kernel:<13s} {bnd:<7s} UNSTABLE: {e}", flush=True)
                     continue
                 if fem is None:     # the Re ~ 2 flow: steady Navier-Stokes FEM
-                    fem = sim.scene.geometry.fem_reference(1e-3, 1000.0, (1.5e-7, 0.0),
+                    fem = fem_reference(sim.scene.geometry, 1e-3, 1000.0, (1.5e-7, 0.0),
                                                            mesh_size=0.1 / 40, inertia=True)
                 l2, outside = field_error(sim, r, fem)
                 row = {"kernel": kernel, "boundary": bnd, "resolution": a.morris_resolution,
@@ -154,7 +155,7 @@ def main(argv=None):
                         else:
                             key = (c, round(geo.Ly / geo.L, 9))
                             if key not in fem_cache:
-                                fem_cache[key] = geo.fem_reference(
+                                fem_cache[key] = fem_reference(geo, 
                                     1e-3, 1000.0, (1.0, 0.0), mesh_size=geo.L / 40).permeability
                             k_ref = fem_cache[key]
                             ref = "FEM (Taylor-Hood P2-P1)"

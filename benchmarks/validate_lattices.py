@@ -37,7 +37,8 @@ from porosph.analysis.lattices import lattice_key
 from porosph.analysis.references import lattice_references, load_lbm_reference
 from porosph.analysis.richardson import richardson
 from porosph.analysis.runstore import RunStore
-from porosph.reference import C_MAX, k_from_K, reference_permeability
+from porosph.analysis.references import reference_permeability
+from porosph.reference import C_MAX, k_from_K
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "validation"                       # the report and its figures

@@ -1,131 +1,17 @@
 """Configuration: YAML or dict -> validated, fully resolved nested dict.
 
-Every error names the source (file), the dotted key path, the value and what is allowed, e.g.::
-
-    examples/bad.yaml: fluid.dynamic_viscosity = -0.001: must be > 0 (Pa s)
-
-The schema is assembled from the registered plugins, so a third-party kernel, boundary model or
-geometry source declares its own options and gets the same checks.
+Every error names the source (file), the dotted key path, the value and what is allowed
+(porosph.schema). The schema is assembled from the registered plugins, so a third-party kernel,
+boundary model or geometry source declares its own options and gets the same checks.
 """
 from __future__ import annotations
 
 import copy
-import difflib
-import math
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
 
-
-class ConfigError(ValueError):
-    """Invalid configuration; the message names the source, key, value and what is allowed."""
-
-
-_REQUIRED = object()
-
-
-@dataclass
-class Field:
-    """One configuration value: its type(s), default, optional check and documentation."""
-    type: Any
-    default: Any = _REQUIRED
-    check: Callable[[Any], bool] | None = None
-    allowed: str = ""
-    doc: str = ""
-    choices: tuple | None = None
-    length: int | None = None        # for list-valued fields (type=list): required length
-    item_type: Any = float
-
-    @property
-    def required(self):
-        return self.default is _REQUIRED
-
-    def validate(self, value, path, src):
-        types = self.type if isinstance(self.type, tuple) else (self.type,)
-        v = value
-        if float in types and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        if isinstance(v, bool) and bool not in types:
-            _fail(src, path, value, f"must be of type {_tname(types)}, not bool")
-        if not isinstance(v, types):
-            # YAML reads 1e-3 (no dot) as a string; accept numeric strings for floats.
-            if float in types and isinstance(v, str):
-                try:
-                    v = float(v)
-                except ValueError:
-                    _fail(src, path, value, f"must be a number ({_tname(types)})")
-            else:
-                _fail(src, path, value, f"must be of type {_tname(types)}, "
-                                        f"not {type(value).__name__}")
-        if list in types and isinstance(v, list):
-            if self.length is not None and len(v) != self.length:
-                _fail(src, path, value, f"must be a list of {self.length} numbers")
-            out = []
-            for k, item in enumerate(v):
-                if self.item_type is float:
-                    if isinstance(item, bool) or not isinstance(item, (int, float)):
-                        _fail(src, f"{path}[{k}]", item, "must be a number")
-                    item = float(item)
-                elif not isinstance(item, self.item_type):
-                    _fail(src, f"{path}[{k}]", item, f"must be a {_tname((self.item_type,))}")
-                out.append(item)
-            v = out
-        if isinstance(v, float) and not math.isfinite(v):
-            _fail(src, path, value, "must be finite")
-        if self.choices is not None and v not in self.choices:
-            _fail(src, path, value, f"allowed: {', '.join(map(str, self.choices))}"
-                  + _did_you_mean(v, self.choices))
-        if self.check is not None and v is not None and not self.check(v):
-            _fail(src, path, value, f"must be {self.allowed}" + (f" ({self.doc})" if self.doc else ""))
-        return v
-
-
-def _tname(types):
-    names = {float: "number", int: "integer", str: "string", bool: "boolean", list: "list",
-             dict: "mapping", type(None): "null"}
-    return " or ".join(names.get(t, t.__name__) for t in types)
-
-
-def _did_you_mean(v, options):
-    close = difflib.get_close_matches(str(v), [str(o) for o in options], n=1)
-    return f" (did you mean '{close[0]}'?)" if close else ""
-
-
-def _fail(src, path, value, msg):
-    where = f"{src}: " if src else ""
-    raise ConfigError(f"{where}{path} = {value!r}: {msg}")
-
-
-def validate_mapping(data, schema: dict, path: str, src: str | None):
-    """Validate ``data`` (a dict) against ``schema`` (name -> Field or nested dict schema)."""
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        _fail(src, path or "<top>", data, "must be a mapping")
-    out = {}
-    for key in data:
-        if key not in schema:
-            full = f"{path}.{key}" if path else key
-            where = f"{src}: " if src else ""
-            raise ConfigError(f"{where}unknown key '{full}'; allowed here: "
-                              f"{', '.join(sorted(schema))}" + _did_you_mean(key, list(schema)))
-    for key, fld in schema.items():
-        full = f"{path}.{key}" if path else key
-        if isinstance(fld, dict):
-            out[key] = validate_mapping(data.get(key), fld, full, src)
-        elif key in data:
-            out[key] = fld.validate(data[key], full, src)
-        elif fld.required:
-            where = f"{src}: " if src else ""
-            raise ConfigError(f"{where}missing required key '{full}'"
-                              + (f" ({fld.doc})" if fld.doc else ""))
-        else:
-            out[key] = copy.deepcopy(fld.default)
-    return out
-
-
-def positive(doc=""):
-    return dict(check=lambda v: v > 0, allowed="> 0", doc=doc)
+from porosph.plugins import CATEGORIES, get_manager
+from porosph.schema import (_REQUIRED, ConfigError, Field, _fail, _tname,  # noqa: F401
+                            positive, validate_mapping)
 
 
 # --------------------------------------------------------------------------------------------
@@ -290,7 +176,6 @@ def set_dotted(d: dict, key: str, value):
 
 
 def resolve(data: dict, src: str | None = None) -> dict:
-    from porosph.plugins import get_manager
     pm = get_manager()
     cfg = validate_mapping(data, case_schema(), "", src)
     dim = cfg["dimension"]
@@ -350,7 +235,6 @@ def resolve_component(pm, category, spec, src, scheme=None):
 
 def schema_markdown() -> str:
     """Markdown reference of every case key (``porosph schema``), components included."""
-    from porosph.plugins import CATEGORIES, get_manager
     lines = ["# Case configuration reference (generated by `porosph schema`)", "",
              "| key | type | default | allowed / meaning |", "|---|---|---|---|"]
 

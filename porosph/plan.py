@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from porosph.config import ConfigError
+from porosph.schema import ConfigError
 from porosph.fluid import time_step
 
 # modes whose particles stay at their lattice sites (pairs from the stencil)

@@ -11,7 +11,7 @@ import os
 import pluggy
 
 from porosph import hookspec
-from porosph.config import ConfigError
+from porosph.schema import ConfigError
 
 DEFAULT_PLUGINS = (
     "porosph.kernels.cubic_spline",

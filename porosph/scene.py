@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from porosph.config import ConfigError
+from porosph.schema import ConfigError
 
 
 @dataclass

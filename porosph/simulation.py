@@ -13,9 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
-from porosph.config import ConfigError, load_config, resolve
+from porosph.config import load_config, resolve
 from porosph.engine.prepare import prepare
 from porosph.fluid import Fluid
 from porosph.io.checkpoint import load_checkpoint, save_checkpoint
@@ -227,7 +226,8 @@ class Simulation:
     # ---------------------------------------------------------------------------------
     def write_outputs(self, res: Result, out):
         """final.vtu, history.csv, profile.csv (plates) and summary.json, each atomically."""
-        from porosph.io import atomic_write_text, write_profile
+        from porosph.analysis.poiseuille import write_profile
+        from porosph.io import atomic_write_text
         out = Path(out)
         self._write_vtu(out / "final.vtu")
         hist = ["step,time,U,relative_change"] + [

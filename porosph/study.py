@@ -183,7 +183,7 @@ class Study:
         return ordered
 
     def _row(self, case, s):
-        from porosph.reference import reference_permeability
+        from porosph.analysis.references import reference_permeability
         ref = reference_permeability(case.config) if self.spec["reference"] == "auto" else None
         norm, normby = normalised(case.config, s["permeability"])
         row = {"case": case.name, "config_hash": case.hash, **{k: v for k, v in case.values.items()}}

@@ -186,7 +186,7 @@ def test_lattice_references_choose_in_order(tmp_path):
 
 def test_summarise_a_synthetic_series():
     from porosph.geometry.lattice import radius_for_porosity
-    from porosph.reference import reference_permeability
+    from porosph.analysis.references import reference_permeability
     lat, phi = "sc", 0.784
     R = radius_for_porosity(lat, phi) * 1e-3
     ref = reference_permeability(lattice_case(lat, phi, 16))[0]

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import porosph as pph
+from porosph.analysis.fem import fem_reference
 from porosph.geometry.cylinders import Cylinders
 from porosph.reference import cylinders_square_sa
 
@@ -47,7 +48,7 @@ def test_fem_reference_against_sangani_acrivos(c):
     pytest.importorskip("skfem")
     pytest.importorskip("gmsh")
     g = Cylinders(2, 1.0, "square", solid_fraction=c)
-    fem = g.fem_reference(1e-3, 1000.0, (1e-4, 0.0), mesh_size=1 / 30)
+    fem = fem_reference(g, 1e-3, 1000.0, (1e-4, 0.0), mesh_size=1 / 30)
     assert abs(fem.permeability / (cylinders_square_sa(c) * g.a**2) - 1) < 3e-3
 
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import porosph as pph
+from porosph.analysis.fem import fem_reference
 
 LATTICE = {"dimension": 2, "geometry": {"type": "cylinders", "arrangement": "square",
            "cell_size": 0.1, "radius": 0.02}, "kernel": "wendland_c2",
@@ -40,7 +41,7 @@ def test_eulerian_matches_navier_stokes_fem_where_inertia_matters():
     inertia out, is more than 8% above it (measured +11.9%)."""
     cfg = _case(40, 1e-6, mode="eulerian")
     sim = pph.Simulation.from_config(cfg)
-    fem = sim.scene.geometry.fem_reference(1e-3, 1000.0, (1e-6, 0.0), mesh_size=0.1 / 20,
+    fem = fem_reference(sim.scene.geometry, 1e-3, 1000.0, (1e-6, 0.0), mesh_size=0.1 / 20,
                                            inertia=True)
     res = sim.run(quiet=True)
     assert res.converged and res.mode == "eulerian"

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import porosph as pph
+from porosph.analysis.fem import fem_reference
 from porosph.boundaries.mirror import ghost_matrix
 from porosph.config import ConfigError
 from porosph.analysis.poiseuille import series_velocity
@@ -99,7 +100,7 @@ def test_mirror_lattice_at_16_cubed(lattice, porosity):
     """Sphere lattices at 16^3 against the Stokes reference (Zick & Homsy for SC, the
     periodic-Stokeslet solution for FCC). Measured: SC 0.55 +0.58%, FCC 0.875 +0.06%, where
     Morris walls give +9.4% and +8.8%."""
-    from porosph.reference import reference_permeability
+    from porosph.analysis.references import reference_permeability
     cfg = {"dimension": 3, "geometry": {"type": "lattice", "lattice": lattice,
                                         "porosity": porosity, "cell_size": 1e-3},
            "resolution": 16, "kernel": "wendland_c2", "boundary": "mirror",
@@ -120,7 +121,7 @@ def test_mirror_in_eulerian_mode_matches_navier_stokes_fem():
     cfg = _case(40, 1e-6, mode="eulerian")
     cfg["boundary"] = "mirror"
     sim = pph.Simulation.from_config(cfg)
-    fem = sim.scene.geometry.fem_reference(1e-3, 1000.0, (1e-6, 0.0), mesh_size=0.1 / 20,
+    fem = fem_reference(sim.scene.geometry, 1e-3, 1000.0, (1e-6, 0.0), mesh_size=0.1 / 20,
                                            inertia=True)
     res = sim.run(quiet=True)
     assert res.converged and res.mode == "eulerian"

@@ -96,7 +96,8 @@ def test_consolidated_simple_cubic_against_lattice_boltzmann():
 def test_committed_table_agrees_with_zick_homsy_and_is_used():
     # porosph/reference/stokes_spheres.csv (benchmarks/stokes_reference.py) where Zick & Homsy
     # tabulate SC, and porosph.reference hands its BCC values out as the reference
-    from porosph.reference import reference_permeability, stokes_table
+    from porosph.analysis.references import reference_permeability
+    from porosph.reference import stokes_table
     table = stokes_table()
     shared = [(c, K) for c, K in ZICK_HOMSY_SC.items() if ("sc", round(c, 6)) in table]
     assert len(shared) >= 5

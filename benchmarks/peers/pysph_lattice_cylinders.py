@@ -64,6 +64,7 @@ def main(argv=None):
         rows.append(json.loads(p.stdout.strip().splitlines()[-1]))
     pysph = rows[-1]
     import porosph as pph
+    from porosph.analysis.fem import fem_reference
     fem = None
     ours = []
     # the moving-particle run's mean velocity carries the noise of the particle disorder and
@@ -85,7 +86,7 @@ def main(argv=None):
         r = sim.run(quiet=True)
         wall = time.perf_counter() - t0
         if fem is None:
-            fem = sim.scene.geometry.fem_reference(1e-3, 1000.0, (1.5e-7, 0.0),
+            fem = fem_reference(sim.scene.geometry, 1e-3, 1000.0, (1.5e-7, 0.0),
                                                    mesh_size=0.1 / 40, inertia=True)
         row = {"peer": label, "n_fluid": r.n_fluid, "steps": r.steps,
                "solve_s": r.timings["stepping_s"], "wall_s": wall, "k": r.permeability,

@@ -235,3 +235,10 @@ def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
     U = along.assemble(bu, u=bu.interpolate(u)) / (Lx * Ly)
     k = mu * U / (rho * np.linalg.norm(f))
     return FEMSolution(k, U, keep.size, hmax, bu, u, (Lx, Ly))
+
+
+def fem_reference(geometry, mu, rho, force, mesh_size=None, inertia=False):
+    """The FEM solution of a cylinder-array geometry's cell (porosph.geometry.cylinders):
+    :func:`solve_cell` on its cell, centres and radius."""
+    return solve_cell(geometry.L, geometry.Ly, [tuple(c) for c in geometry.centres], geometry.a,
+                      mu, rho, force, mesh_size, inertia=inertia)

@@ -26,3 +26,21 @@ def series_velocity(y, t, L, nu, F, terms: int | None = None):
 
 def u_max(L, nu, F):
     return F * L**2 / (8.0 * nu)
+
+
+def write_profile(path, geo, fluid, dx, res):
+    """Velocity profile across the channel: mean fluid velocity along f per particle row,
+    with the analytic series solution at the same time (plates)."""
+    ax = geo.profile_axis
+    y = res.x_fluid[:, ax]
+    u = res.v_fluid @ fluid.force_direction
+    rows = np.floor((y - 0.0) / dx).astype(int)
+    lines = ["y,u_sph,u_series,n"]
+    for r in np.unique(rows):
+        sel = rows == r
+        yc = (r + 0.5) * dx
+        ue = series_velocity(yc, res.simulated_time, geo.gap, fluid.nu,
+                             fluid.force_magnitude)
+        lines.append(f"{yc:.8g},{u[sel].mean():.10g},{float(ue):.10g},{int(sel.sum())}")
+    from porosph.io import atomic_write_text
+    atomic_write_text(path, "\n".join(lines) + "\n")

@@ -9,7 +9,15 @@ import json
 from pathlib import Path
 
 from porosph.analysis.lattices import lattice_case
-from porosph.reference import HASIMOTO_B, k_from_K, kozeny_carman, reference_permeability
+from porosph.reference import HASIMOTO_B, geometry_reference, k_from_K, kozeny_carman
+
+def reference_permeability(cfg: dict):
+    """The literature (or exact) permeability of a resolved case config where porosph has one:
+    (k in m^2, source) or None (porosph.reference.geometry_reference of its geometry as the
+    run builds it)."""
+    from porosph.scene import Scene
+    return geometry_reference(Scene.from_config(cfg).geometry)
+
 
 #: Largest solid fraction at which the two-term dilute limit is used (its neglected O(c^2)
 #: terms stay below about 1%).

@@ -2,7 +2,7 @@
 from numba import njit
 
 from porosph.boundaries import BoundarySpec, BoundaryTerms
-from porosph.config import Field
+from porosph.schema import Field
 from porosph.hookspec import hookimpl
 
 

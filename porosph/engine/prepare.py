@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from porosph.config import ConfigError
+from porosph.schema import ConfigError
 from porosph.engine.build import build_module
 from porosph.engine.state import Params, State, Stencil
 

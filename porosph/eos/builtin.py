@@ -1,7 +1,7 @@
 """Built-in equations of state."""
 from numba import njit
 
-from porosph.config import Field
+from porosph.schema import Field
 from porosph.eos import EOSSpec
 from porosph.hookspec import hookimpl
 

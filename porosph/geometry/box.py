@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from porosph.config import Field
+from porosph.schema import Field
 from porosph.geometry import Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 

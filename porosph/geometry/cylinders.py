@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from porosph.config import ConfigError, Field
+from porosph.schema import ConfigError, Field
 from porosph.geometry import Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
@@ -120,11 +120,6 @@ class Cylinders(Geometry):
     def describe(self):
         return {"type": self.name, "cell_size": self.L, "arrangement": self.arrangement,
                 "radius": self.a, "solid_fraction": None}
-
-    def fem_reference(self, mu, rho, force, mesh_size=None, inertia=False):
-        from porosph.analysis.fem import solve_cell
-        return solve_cell(self.L, self.Ly, [tuple(c) for c in self.centres], self.a, mu, rho,
-                          force, mesh_size, inertia=inertia)
 
 
 @hookimpl

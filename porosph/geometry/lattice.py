@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from porosph.config import ConfigError, Field
+from porosph.schema import ConfigError, Field
 from porosph.geometry import Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
@@ -287,9 +287,10 @@ class Lattice(Geometry):
         return self.diameter
 
     def permeability_estimate(self):
-        """Kozeny-Carman, k = d^2 phi^3 / (180 (1 - phi)^2), as the a-priori estimate."""
-        from porosph.reference import kozeny_carman
-        return kozeny_carman(self.diameter, self.phi)
+        """Kozeny-Carman, k = d^2 phi^3 / (180 (1 - phi)^2) (Carman 1937, as in Bear 1972), as
+        the a-priori estimate."""
+        d = self.diameter
+        return d * d * self.phi**3 / (180 * (1 - self.phi) ** 2)
 
     def velocity_scale(self, nu, force):
         return 3.0 * self.permeability_estimate() * force / (nu * self.phi)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from porosph.config import ConfigError, Field
+from porosph.schema import ConfigError, Field
 from porosph.geometry import Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 

@@ -55,21 +55,3 @@ def write_particles_vtu(path, xf, vf, rhof, pf, xs, rho0, ps, flag=None):
     tmp = _tmp_near(path).with_suffix(".vtu")
     meshio.write(tmp, mesh, file_format="vtu")
     os.replace(tmp, path)
-
-
-def write_profile(path, geo, fluid, dx, res):
-    """Velocity profile across the channel: mean fluid velocity along f per particle row,
-    with the analytic series solution at the same time (plates)."""
-    from porosph.analysis.poiseuille import series_velocity
-    ax = geo.profile_axis
-    y = res.x_fluid[:, ax]
-    u = res.v_fluid @ fluid.force_direction
-    rows = np.floor((y - 0.0) / dx).astype(int)
-    lines = ["y,u_sph,u_series,n"]
-    for r in np.unique(rows):
-        sel = rows == r
-        yc = (r + 0.5) * dx
-        ue = series_velocity(yc, res.simulated_time, geo.gap, fluid.nu,
-                             fluid.force_magnitude)
-        lines.append(f"{yc:.8g},{u[sel].mean():.10g},{float(ue):.10g},{int(sel.sum())}")
-    atomic_write_text(path, "\n".join(lines) + "\n")

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from porosph.config import ConfigError
+from porosph.schema import ConfigError
 from porosph.io import atomic_save_npz
 
 # Run-control keys that may differ between an interrupted run and its resumption.

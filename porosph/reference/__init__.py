@@ -102,11 +102,9 @@ def kozeny_carman(d: float, porosity: float) -> float:
     return d * d * porosity**3 / (180 * (1 - porosity) ** 2)
 
 
-def reference_permeability(cfg: dict):
-    """The literature (or exact) permeability for a resolved case config where porosph has
-    one: (k in m^2, source) or None."""
-    from porosph.scene import Scene
-    g = Scene.from_config(cfg).geometry
+def geometry_reference(g):
+    """The literature (or exact) permeability of a geometry (as a run fits it to its particle
+    spacing) where porosph has one: (k in m^2, source) or None."""
     if g.name == "plates":
         return g.gap**2 / 12.0, "exact: gap^2/12 (plane Poiseuille)"
     if g.name == "cylinders" and g.arrangement == "square":

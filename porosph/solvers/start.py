@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from porosph.config import ConfigError
+from porosph.schema import ConfigError
 
 
 def read_source(source, dim):

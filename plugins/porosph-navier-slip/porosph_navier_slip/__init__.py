@@ -24,7 +24,7 @@ from numba import njit
 from porosph import hookimpl
 from porosph.boundaries import BoundarySpec, BoundaryTerms
 from porosph.boundaries.builtin import PRESSURE
-from porosph.config import Field
+from porosph.schema import Field
 
 
 @njit(cache=True, inline="always")
