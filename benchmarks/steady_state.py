@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import porosph as pph
+from porosph.plan import velocity_scale
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "benchmarks"                                    # the report
@@ -63,7 +64,7 @@ def main():
         _, ref, _ = timed(cfg_for(base, "creeping", tol=REF_TOL[base["dimension"]]))
         probe = pph.Simulation.from_config(cfg_for(base, "dynamic"))
         morris_c = probe.fluid.sound_speed_for(
-            probe.scene.geometry.velocity_scale(probe.fluid.nu, probe.fluid.force_magnitude),
+            velocity_scale(probe.scene.geometry, probe.fluid),
             probe.scene.geometry.reference_length)
         variants = {
             "A dynamic, Morris c": cfg_for(base, "dynamic", sound_speed=morris_c),

@@ -29,20 +29,7 @@ def case_schema() -> dict:
         "geometry": Field(dict, doc="geometry source: mapping with 'type' and its options"),
         "resolution": Field(int, check=lambda v: v >= 4, allowed=">= 4",
                             doc="particles across the geometry's reference length"),
-        "fluid": {
-            "density": Field(float, 1000.0, **positive("rest density rho0, kg/m^3")),
-            "dynamic_viscosity": Field(float, 1.0e-3, **positive("dynamic viscosity mu, Pa s")),
-            "body_force": Field(list, doc="volume force per unit mass along each axis, m/s^2"),
-            "sound_speed": Field((float, type(None)), None, **positive(
-                "artificial sound speed c, m/s; null: Morris 1997 rule")),
-            "reynolds": Field((float, type(None)), None, **positive(
-                "target Reynolds number: sets |body_force| from the geometry's a-priori "
-                "permeability (body_force then gives the direction)")),
-            "density_variation": Field(float, 0.01, check=lambda v: 0 < v < 0.2,
-                                       allowed="in (0, 0.2)",
-                                       doc="target relative density variation delta of the "
-                                           "sound-speed rule"),
-        },
+        "fluid": _fluid_schema(),
         "cull_solids": Field(bool, True, doc="skip solid particles farther than the kernel "
                              "support from the pore space (they never interact)"),
         "scheme": Field(str, "morris1997", doc="named recipe of default components"),
@@ -52,87 +39,116 @@ def case_schema() -> dict:
         "eos": Field((str, dict, type(None)), None, doc="equation of state name or mapping"),
         "viscous_eta": Field(float, 1.0e-4, check=lambda v: 0 < v < 1, allowed="in (0, 1)",
                              doc="eta^2 = viscous_eta * h^2 in the Morris viscous denominator"),
-        "time_step": {
-            "dt": Field((float, type(None)), None, **positive("fixed time step, s")),
-            "cfl": Field(float, 0.25, **positive("dt <= cfl h / c (Morris 1997)")),
-            "viscous": Field(float, 0.125, **positive("dt <= viscous h^2 / nu (Morris 1997)")),
-            "force": Field(float, 0.25, **positive("dt <= force sqrt(h / |f|) (Morris 1997)")),
-            "split_step": Field(str, "auto", choices=("auto", "on", "off"),
-                                doc="off: one pass per step gives the velocity and density "
-                                    "rates, so the acoustic pair (v, rho) is stepped by "
-                                    "forward Euler, stable while dt c^2 / nu stays below "
-                                    "about 1; on: the density is advanced from the "
-                                    "new velocities (symplectic Euler on fixed particles, "
-                                    "the density drifted with the positions for moving "
-                                    "ones), stable to the CFL limit, one more density-only "
-                                    "pass per step; auto: on where dt c^2 / nu > 0.75"),
-            "damping": Field(float, 1.0, check=lambda v: 0 < v < 2, allowed="in (0, 2)",
-                             doc="dt <= damping / max_i lambda_i, lambda_i the diagonal of the "
-                                 "viscous operator with the wall factors (explicit stability "
-                                 "needs dt lambda < 2); binds near curved walls"),
-        },
-        "run": {
-            "mode": Field(str, "auto", choices=("auto", "dynamic", "creeping", "eulerian"),
-                          doc="dynamic: Lagrangian SPH (particles move with the flow); "
-                              "creeping: Stokes limit Re -> 0, particles fixed at their "
-                              "lattice sites, pairs from the lattice stencil; eulerian: "
-                              "particles fixed as in creeping, with the advection terms "
-                              "(v . grad) v and v . grad rho (Navier-Stokes at finite Re); "
-                              "auto: creeping when the a-priori Reynolds number is at most "
-                              "run.creeping_reynolds, else eulerian while the a-priori cell "
-                              "Reynolds number is at most run.eulerian_cell_reynolds, else "
-                              "dynamic (docs/theory.md)"),
-            "eulerian_cell_reynolds": Field(float, 2.0, **positive(
-                "cell Reynolds number U_peak h / nu up to which auto mode picks the eulerian "
-                "mode (central SPH advection is free of wiggles for |Pe_h| <= 2, Patankar "
-                "1980); an eulerian run whose measured value exceeds it warns")),
-            "creeping_reynolds": Field(float, 0.1, **positive(
-                "Reynolds number up to which a flow counts as creeping: auto mode picks "
-                "creeping below it, and a run whose measured Re exceeds it warns that "
-                "inertia matters")),
-            "start_from": Field((str, type(None)), None,
-                                doc="coarse-to-fine start: a finished run's output directory "
-                                    "(final.vtu + summary.json) of the same geometry, whose "
-                                    "velocity and pressure are interpolated onto this run's "
-                                    "particles (Shepard kernel average)"),
-            "stop": Field(str, "steady", choices=("steady", "end_time", "steps"),
-                          doc="stop criterion"),
-            "tolerance": Field(float, 1.0e-5, **positive(
-                "steady when |dU/dt| * window / |U| < tolerance")),
-            "extrapolate": Field(bool, False, doc="transient extrapolation: fit the approach "
-                                 "U(t) = U_inf + A exp(-t/tau) to three samples one window "
-                                 "apart (Aitken), stop when U_inf changes by less than "
-                                 "tolerance per window, report k from U_inf with an error "
-                                 "estimate (docs/theory.md)"),
-            "window": Field((float, type(None)), None, **positive(
-                "steady-state window, s; null: 0.05 l^2 / nu of the geometry")),
-            "end_time": Field((float, type(None)), None, **positive("simulated time, s")),
-            "snapshots": Field(list, [], item_type=float,
-                               doc="times (s) at which to keep the fluid state in the Result"),
-            "max_time": Field((float, type(None)), None, **positive(
-                "give up on steady state after this simulated time, s")),
-            "max_steps": Field(int, 2_000_000, check=lambda v: v >= 1, allowed=">= 1"),
-            "chunk_steps": Field((int, type(None)), None,
-                                 check=lambda v: v >= 1, allowed=">= 1",
-                                 doc="steps per compiled chunk between Python work"),
-            "checkpoint_seconds": Field(float, 120.0, **positive(
-                "wall seconds between checkpoints")),
-            "progress_seconds": Field(float, 10.0, **positive("wall seconds between progress lines")),
-            "threads": Field((int, type(None)), None, check=lambda v: v >= 1, allowed=">= 1",
-                             doc="numba threads; null: all cores allowed to this process"),
-            "precision": Field(str, "float64", choices=("float64", "float32"),
-                               doc="storage of the fluid fields (velocity, density, pressure, "
-                                   "accelerations); pair sums accumulate in float64 and "
-                                   "positions stay float64. float32 measured no faster and "
-                                   "less accurate in transients "
-                                   "(docs/benchmarks/engine_precision.md)"),
-            "max_density_deviation": Field(float, 0.2, **positive(
-                "stop as unstable when max |rho - rho0| / rho0 exceeds this")),
-        },
-        "output": {
-            "vtu": Field(bool, True, doc="write final.vtu"),
-            "profile": Field(bool, True, doc="write profile.csv where the geometry defines one"),
-        },
+        "time_step": _time_step_schema(),
+        "run": _run_schema(),
+        "output": _output_schema(),
+    }
+
+
+def _fluid_schema() -> dict:
+    return {
+        "density": Field(float, 1000.0, **positive("rest density rho0, kg/m^3")),
+        "dynamic_viscosity": Field(float, 1.0e-3, **positive("dynamic viscosity mu, Pa s")),
+        "body_force": Field(list, doc="volume force per unit mass along each axis, m/s^2"),
+        "sound_speed": Field((float, type(None)), None, **positive(
+            "artificial sound speed c, m/s; null: Morris 1997 rule")),
+        "reynolds": Field((float, type(None)), None, **positive(
+            "target Reynolds number: sets |body_force| from the geometry's a-priori "
+            "permeability (body_force then gives the direction)")),
+        "density_variation": Field(float, 0.01, check=lambda v: 0 < v < 0.2,
+                                   allowed="in (0, 0.2)",
+                                   doc="target relative density variation delta of the "
+                                       "sound-speed rule"),
+    }
+
+
+def _time_step_schema() -> dict:
+    return {
+        "dt": Field((float, type(None)), None, **positive("fixed time step, s")),
+        "cfl": Field(float, 0.25, **positive("dt <= cfl h / c (Morris 1997)")),
+        "viscous": Field(float, 0.125, **positive("dt <= viscous h^2 / nu (Morris 1997)")),
+        "force": Field(float, 0.25, **positive("dt <= force sqrt(h / |f|) (Morris 1997)")),
+        "split_step": Field(str, "auto", choices=("auto", "on", "off"),
+                            doc="off: one pass per step gives the velocity and density "
+                                "rates, so the acoustic pair (v, rho) is stepped by "
+                                "forward Euler, stable while dt c^2 / nu stays below "
+                                "about 1; on: the density is advanced from the "
+                                "new velocities (symplectic Euler on fixed particles, "
+                                "the density drifted with the positions for moving "
+                                "ones), stable to the CFL limit, one more density-only "
+                                "pass per step; auto: on where dt c^2 / nu > 0.75"),
+        "damping": Field(float, 1.0, check=lambda v: 0 < v < 2, allowed="in (0, 2)",
+                         doc="dt <= damping / max_i lambda_i, lambda_i the diagonal of the "
+                             "viscous operator with the wall factors (explicit stability "
+                             "needs dt lambda < 2); binds near curved walls"),
+    }
+
+
+def _run_schema() -> dict:
+    return {
+        "mode": Field(str, "auto", choices=("auto", "dynamic", "creeping", "eulerian"),
+                      doc="dynamic: Lagrangian SPH (particles move with the flow); "
+                          "creeping: Stokes limit Re -> 0, particles fixed at their "
+                          "lattice sites, pairs from the lattice stencil; eulerian: "
+                          "particles fixed as in creeping, with the advection terms "
+                          "(v . grad) v and v . grad rho (Navier-Stokes at finite Re); "
+                          "auto: creeping when the a-priori Reynolds number is at most "
+                          "run.creeping_reynolds, else eulerian while the a-priori cell "
+                          "Reynolds number is at most run.eulerian_cell_reynolds, else "
+                          "dynamic (docs/theory.md)"),
+        "eulerian_cell_reynolds": Field(float, 2.0, **positive(
+            "cell Reynolds number U_peak h / nu up to which auto mode picks the eulerian "
+            "mode (central SPH advection is free of wiggles for |Pe_h| <= 2, Patankar "
+            "1980); an eulerian run whose measured value exceeds it warns")),
+        "creeping_reynolds": Field(float, 0.1, **positive(
+            "Reynolds number up to which a flow counts as creeping: auto mode picks "
+            "creeping below it, and a run whose measured Re exceeds it warns that "
+            "inertia matters")),
+        "start_from": Field((str, type(None)), None,
+                            doc="coarse-to-fine start: a finished run's output directory "
+                                "(final.vtu + summary.json) of the same geometry, whose "
+                                "velocity and pressure are interpolated onto this run's "
+                                "particles (Shepard kernel average)"),
+        "stop": Field(str, "steady", choices=("steady", "end_time", "steps"),
+                      doc="stop criterion"),
+        "tolerance": Field(float, 1.0e-5, **positive(
+            "steady when |dU/dt| * window / |U| < tolerance")),
+        "extrapolate": Field(bool, False, doc="transient extrapolation: fit the approach "
+                             "U(t) = U_inf + A exp(-t/tau) to three samples one window "
+                             "apart (Aitken), stop when U_inf changes by less than "
+                             "tolerance per window, report k from U_inf with an error "
+                             "estimate (docs/theory.md)"),
+        "window": Field((float, type(None)), None, **positive(
+            "steady-state window, s; null: 0.05 l^2 / nu of the geometry")),
+        "end_time": Field((float, type(None)), None, **positive("simulated time, s")),
+        "snapshots": Field(list, [], item_type=float,
+                           doc="times (s) at which to keep the fluid state in the Result"),
+        "max_time": Field((float, type(None)), None, **positive(
+            "give up on steady state after this simulated time, s")),
+        "max_steps": Field(int, 2_000_000, check=lambda v: v >= 1, allowed=">= 1"),
+        "chunk_steps": Field((int, type(None)), None,
+                             check=lambda v: v >= 1, allowed=">= 1",
+                             doc="steps per compiled chunk between Python work"),
+        "checkpoint_seconds": Field(float, 120.0, **positive(
+            "wall seconds between checkpoints")),
+        "progress_seconds": Field(float, 10.0, **positive("wall seconds between progress lines")),
+        "threads": Field((int, type(None)), None, check=lambda v: v >= 1, allowed=">= 1",
+                         doc="numba threads; null: all cores allowed to this process"),
+        "precision": Field(str, "float64", choices=("float64", "float32"),
+                           doc="storage of the fluid fields (velocity, density, pressure, "
+                               "accelerations); pair sums accumulate in float64 and "
+                               "positions stay float64. float32 measured no faster and "
+                               "less accurate in transients "
+                               "(docs/benchmarks/engine_precision.md)"),
+        "max_density_deviation": Field(float, 0.2, **positive(
+            "stop as unstable when max |rho - rho0| / rho0 exceeds this")),
+    }
+
+
+def _output_schema() -> dict:
+    return {
+        "vtu": Field(bool, True, doc="write final.vtu"),
+        "profile": Field(bool, True, doc="write profile.csv where the geometry defines one"),
     }
 
 
@@ -202,6 +218,31 @@ def resolve(data: dict, src: str | None = None) -> dict:
     gspec.cls.check_config(cfg, src)
     if cfg["run"]["stop"] == "end_time" and cfg["run"]["end_time"] is None:
         _fail(src, "run.end_time", None, "is required when run.stop is 'end_time'")
+    return cfg
+
+
+def config_of_objects(scene, fluid, scheme="morris1997", kernel=None, boundary=None, eos=None,
+                      integrator=None, run=None, time_step=None, output=None,
+                      viscous_eta=None) -> dict:
+    """The resolved config of a case built from objects (a Scene, a Fluid, component names or
+    mappings). A geometry object that is not registered keeps its own description; everything
+    else is validated (the box stands in for it: it has no cross-key checks of its own)."""
+    raw = {"dimension": scene.dim, "geometry": scene.geometry.describe(),
+           "resolution": scene.resolution,
+           "fluid": {"density": fluid.density, "dynamic_viscosity": fluid.dynamic_viscosity,
+                     "body_force": list(fluid.body_force), "sound_speed": fluid.sound_speed,
+                     "density_variation": fluid.density_variation, "reynolds": fluid.reynolds},
+           "scheme": scheme, "kernel": kernel, "boundary": boundary, "eos": eos,
+           "integrator": integrator, "run": run or {}, "time_step": time_step or {},
+           "output": output or {}}
+    if viscous_eta is not None:
+        raw["viscous_eta"] = viscous_eta
+    if scene.geometry.name in get_manager().names("geometry"):
+        return resolve(raw)
+    geo = raw.pop("geometry")
+    raw["geometry"] = {"type": "box", "size": 1.0}
+    cfg = resolve(raw)
+    cfg["geometry"] = geo
     return cfg
 
 

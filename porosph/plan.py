@@ -34,19 +34,52 @@ FIXED_MODES = ("creeping", "eulerian")
 # Flow scales of a geometry
 # --------------------------------------------------------------------------------------------
 
+def _scale_permeability(geometry) -> float:
+    """The a-priori k that sets the velocity scale; a geometry without solid (k None) takes
+    that of a slit as wide as its Reynolds length, k = l^2 / 12."""
+    k = geometry.permeability_estimate()
+    return geometry.flow_scales().length ** 2 / 12.0 if k is None else float(k)
+
+
 def velocity_scale(geometry, fluid) -> float:
-    """A-priori peak fluid speed, for the sound-speed rule and the cell Reynolds number."""
-    return geometry.velocity_scale(fluid.nu, fluid.force_magnitude)
+    """A-priori peak fluid speed, for the sound-speed rule and the cell Reynolds number: the
+    geometry's peak factor times the superficial velocity of Darcy's law, U = k f / nu."""
+    return (geometry.flow_scales().peak_factor * _scale_permeability(geometry)
+            * fluid.force_magnitude / fluid.nu)
 
 
 def reynolds_estimate(geometry, fluid) -> float:
-    """A-priori Re in the definition a target ``fluid.reynolds`` uses (U = k f / nu
-    superficial, Re = U l / nu), so that a case set to Re = 0.01 is estimated at 0.01 whatever
-    its porosity; geometries without an a-priori k use their velocity scale."""
-    try:
-        return geometry.reynolds_for_force(fluid.force_magnitude, fluid.nu)
-    except NotImplementedError:
-        return velocity_scale(geometry, fluid) * geometry.characteristic_length / fluid.nu
+    """A-priori Re in the geometry's own definition (FlowScales), the one a target
+    ``fluid.reynolds`` sets: from the peak speed or from U = k f / nu."""
+    s = geometry.flow_scales()
+    u = velocity_scale(geometry, fluid)
+    if s.velocity == "superficial":
+        u = u / s.peak_factor
+    return u * s.length / fluid.nu
+
+
+def force_for_reynolds(geometry, reynolds: float, nu: float) -> float:
+    """|f| that gives the target Reynolds number, from the geometry's a-priori permeability
+    (U = k f / nu) and its Reynolds definition (u l / nu, u superficial or peak)."""
+    k = geometry.permeability_estimate()
+    if k is None:
+        raise ConfigError(f"fluid.reynolds: a {geometry.name} geometry has no solid, so no "
+                          "a-priori permeability sets the force; give fluid.body_force alone")
+    s = geometry.flow_scales()
+    u = reynolds * nu / s.length
+    U = u / s.peak_factor if s.velocity == "peak" else u
+    return U * nu / k
+
+
+def measured_reynolds(geometry, u_along, superficial: float, nu: float):
+    """The Reynolds number of a finished run and its definition: u l / nu with u the largest
+    speed along f (``peak``) or the superficial velocity."""
+    s = geometry.flow_scales()
+    if s.velocity == "peak":
+        u = float(np.max(np.abs(u_along))) if u_along.size else 0.0
+    else:
+        u = abs(superficial)
+    return u * s.length / nu, s.definition
 
 
 def resolve_body_force(cfg: dict, geometry, fluid):
@@ -57,7 +90,7 @@ def resolve_body_force(cfg: dict, geometry, fluid):
     re = fc.get("reynolds")
     if re is None:
         return fluid
-    mag = geometry.force_for_reynolds(re, fluid.nu)
+    mag = force_for_reynolds(geometry, re, fluid.nu)
     f = mag * np.asarray(fc["body_force"], float) / np.linalg.norm(fc["body_force"])
     fc["body_force"] = [float(x) for x in f]
     return dataclasses.replace(fluid, body_force=tuple(fc["body_force"]))
@@ -185,7 +218,7 @@ def make_plan(lay: Layout, cfg: dict, scene, fluid, n_fluid: int, box_edges,
                 # limit too puts the acoustic and the wall-damping modes both at their
                 # bounds, which is unstable (measured: cubic spline, Morris without cap).
                 dt, limit = dt_damp, "damping (walls)"
-    viscous_time = geo.characteristic_length**2 / fluid.nu
+    viscous_time = geo.flow_scales().length ** 2 / fluid.nu
     window = cfg["run"]["window"] or 0.05 * viscous_time
     # The one-pass step advances the acoustic pair (v, rho) as forward Euler, stable while
     # viscous damping outweighs it (measured: dt c^2 / nu up to about 1); past 0.75 the
@@ -239,10 +272,10 @@ def _balanced_pressure_relaxation(c, dt, limit, lay, geo, fluid, ts, box_edges):
     limit already sets dt with the c that meets it (open media)."""
     if not lay.fixed or fluid.sound_speed is not None:
         return c, dt, limit
-    try:
-        k = float(geo.permeability_estimate())
-    except NotImplementedError:
+    k = geo.permeability_estimate()
+    if k is None:
         return c, dt, limit
+    k = float(k)
     phi = float(geo.porosity)
     c_bal = float(np.max(box_edges[: lay.dim])) * fluid.nu * phi / (2 * math.pi * k)
     if not math.isfinite(c_bal) or c_bal <= c:

@@ -118,7 +118,8 @@ def build_result(engine, plan, loop, fluid, geometry, config, n_solid_total, wal
                  "error_estimate_definition": "max over the last two windows of "
                                               "|U_inf(t) - U_inf(t - n window)| / |U_inf|"}
     vol_fluid = float(np.sum(engine.mass / S.rho))
-    re, redef = geometry.reynolds(S.v @ engine.force_direction, U, fluid.nu)
+    from porosph.plan import measured_reynolds
+    re, redef = measured_reynolds(geometry, S.v @ engine.force_direction, U, fluid.nu)
     fixed = plan.mode in ("creeping", "eulerian")
     return Result(
         permeability=k, porosity=geometry.porosity, reynolds=re, reynolds_definition=redef,

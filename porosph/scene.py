@@ -37,13 +37,20 @@ class Scene:
         gspec = get_manager().lookup("geometry", cfg["geometry"]["type"])
         return cls(gspec.cls.from_config(cfg), cfg["resolution"])
 
-    def box(self, support_radius):
-        lo, L, per = self.geometry.box(self.dx, support_radius)
-        n = np.rint(L / self.dx).astype(int)
-        if np.any(np.abs(n * self.dx - L) > 1e-9 * L):
-            raise ConfigError(f"geometry box {L} is not a whole number of particle spacings "
+    def domain(self, support_radius):
+        """The geometry's Domain at this spacing, with a support of solid behind closed faces;
+        its box must be a whole number of spacings."""
+        dom = self.geometry.domain(self.dx, support_radius)
+        n = np.rint(dom.L / self.dx).astype(int)
+        if np.any(np.abs(n * self.dx - dom.L) > 1e-9 * dom.L):
+            raise ConfigError(f"geometry box {dom.L} is not a whole number of particle spacings "
                               f"dx = {self.dx:g}")
-        return lo, L, per, n
+        return dom
+
+    def box(self, support_radius):
+        """(lo, L, periodic, particles per edge) of the particle box."""
+        dom = self.domain(support_radius)
+        return dom.lo, dom.L, dom.periodic, np.rint(dom.L / self.dx).astype(int)
 
     def lattice(self, support_radius):
         lo, L, per, n = self.box(support_radius)
@@ -62,22 +69,6 @@ class Scene:
         return Particles(pts[fluid].copy(), pts[keep].copy(), self.dx, int(solid.sum()),
                          sd[fluid])
 
-    def sdf_grid(self, support_radius, refine: int = 2):
-        """Signed distance on a node grid of spacing dx/refine (periodic axes: nodes cover
-        [lo, lo + L); other axes: [lo, lo + L] inclusive). Shape (n0, n1, n2 or 1)."""
-        lo, L, per, n = self.box(support_radius)
-        ng = np.where(per, n * refine, n * refine + 1)
-        hg = np.where(per, L / ng, L / (ng - 1))
-        axes = [lo[d] + np.arange(ng[d]) * hg[d] for d in range(self.dim)]
-        sd = np.empty(tuple(int(v) for v in ng))
-        # slabs along the first axis, about 2e5 nodes each: the node coordinates and the
-        # geometry's temporaries never exist for the whole grid at once (peak memory)
-        per_row = int(np.prod(ng[1:]))
-        block = max(1, 200_000 // max(per_row, 1))
-        for s in range(0, int(ng[0]), block):
-            grid = np.meshgrid(axes[0][s:s + block], *axes[1:], indexing="ij")
-            pts = np.stack([g.ravel() for g in grid], axis=1)
-            sd[s:s + block] = self.geometry.signed_distance(pts).reshape(grid[0].shape)
-        if self.dim == 2:
-            sd = sd[:, :, None]
-        return np.ascontiguousarray(sd, dtype=np.float64), lo, hg, ng
+    def distance_field(self, support_radius):
+        """The geometry's DistanceField for this spacing (built once per run)."""
+        return self.geometry.distance_field(self.domain(support_radius), self.dx)

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 
-from porosph.config import load_config, resolve
+from porosph.config import config_of_objects, load_config
 from porosph.engine.prepare import prepare
 from porosph.fluid import Fluid
 from porosph.io.checkpoint import load_checkpoint, save_checkpoint
@@ -56,8 +56,11 @@ class Simulation:
                  output: dict | None = None, _config: dict | None = None):
         self.pm = get_manager()
         if _config is None:
-            _config = self._config_of(scene, fluid, scheme, kernel, boundary, eos, integrator,
-                                      run, time_step, output, viscous_eta)
+            _config = config_of_objects(
+                scene, fluid, scheme=scheme, run=run, time_step=time_step, output=output,
+                viscous_eta=viscous_eta, **{k: _as_component(v) for k, v in (
+                    ("kernel", kernel), ("boundary", boundary), ("eos", eos),
+                    ("integrator", integrator))})
         self.config, self.scene = _config, scene
         self.fluid = resolve_body_force(_config, scene.geometry, fluid)
         pm, cfg = self.pm, _config
@@ -70,30 +73,6 @@ class Simulation:
         self.layout = layout(cfg, scene, self.fluid, self.kernel, self.boundary,
                              self.particles.n_solid_total)
         self.engine = self.plan = self.state = None
-
-    def _config_of(self, scene, fluid, scheme, kernel, boundary, eos, integrator, run,
-                   time_step, output, viscous_eta):
-        raw = {"dimension": scene.dim, "geometry": scene.geometry.describe(),
-               "resolution": scene.resolution,
-               "fluid": {"density": fluid.density, "dynamic_viscosity": fluid.dynamic_viscosity,
-                         "body_force": list(fluid.body_force), "sound_speed": fluid.sound_speed,
-                         "density_variation": fluid.density_variation,
-                         "reynolds": fluid.reynolds},
-               "scheme": scheme, "kernel": _as_component(kernel),
-               "boundary": _as_component(boundary), "eos": _as_component(eos),
-               "integrator": _as_component(integrator),
-               "run": run or {}, "time_step": time_step or {}, "output": output or {}}
-        if viscous_eta is not None:
-            raw["viscous_eta"] = viscous_eta
-        if scene.geometry.name in self.pm.names("geometry"):
-            return resolve(raw)
-        # A geometry object that is not registered: validate everything else (the box
-        # stands in: it has no cross-key checks of its own).
-        geo = raw.pop("geometry")
-        raw["geometry"] = {"type": "box", "size": 1.0}
-        cfg = resolve(raw)
-        cfg["geometry"] = geo
-        return cfg
 
     @classmethod
     def from_config(cls, source, overrides: dict | None = None):

@@ -12,7 +12,7 @@ FOUNDATION = {"schema", "hookspec"}
 COMPONENT = FOUNDATION
 # part -> the parts it may import (besides itself); docs/architecture.md, "What each module owns"
 ALLOWED = {
-    "schema": set(), "hookspec": set(), "fluid": set(), "result": set(),
+    "schema": set(), "hookspec": set(), "fluid": set(), "result": {"plan"},
     "kernels": COMPONENT, "eos": COMPONENT, "integrators": COMPONENT, "schemes": COMPONENT,
     "boundaries": COMPONENT, "geometry": COMPONENT, "plugins": FOUNDATION,
     "config": {"schema", "plugins"},

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import porosph as pph
+from porosph.plan import velocity_scale
 
 
 def _sim(cfg):
@@ -217,10 +218,13 @@ def test_sound_speed_raised_to_viscous_limit():
     sim = pph.Simulation.from_config(base)
     sim.prepare()
     plan = sim.plan
-    assert plan.dt_limited_by == "viscous"
-    assert plan.sound_speed == pytest.approx(0.25 * plan.h / plan.dt)
-    morris = sim.fluid.sound_speed_for(sim.scene.geometry.velocity_scale(
-        sim.fluid.nu, sim.fluid.force_magnitude), sim.scene.geometry.reference_length)
+    dt_viscous = 0.125 * plan.h**2 / sim.fluid.nu
+    # the viscous limit binds, or the walls' damping bound below it (which leaves c alone)
+    assert plan.dt_limited_by in ("viscous", "damping (walls)")
+    assert plan.dt <= dt_viscous * (1 + 1e-12)
+    assert plan.sound_speed == pytest.approx(0.25 * plan.h / dt_viscous)
+    morris = sim.fluid.sound_speed_for(velocity_scale(sim.scene.geometry, sim.fluid),
+                                       sim.scene.geometry.reference_length)
     assert plan.sound_speed > morris
     fixed = pph.Simulation.from_config(dict(base, fluid=dict(base["fluid"], sound_speed=0.5)))
     fixed.prepare()

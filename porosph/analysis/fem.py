@@ -144,6 +144,34 @@ def _periodic_map(locs, Lx, Ly, tol, match_tol=None):
     return target
 
 
+def _condensation(m, bu, bp, Lx, Ly, hmax):
+    """The map T from the free DOFs to all DOFs: no slip on every boundary facet that is not
+    on the cell faces, periodic condensation of the velocity (per component) and pressure
+    DOFs, the pressure gauge p = 0 at one node. Returns (T, number of free DOFs)."""
+    import scipy.sparse as sp
+    gtol = 1e-8 * max(Lx, Ly)
+    mid = m.p[:, m.facets].mean(axis=1)
+    on_cell = ((np.abs(mid[0]) < gtol) | (np.abs(mid[0] - Lx) < gtol)
+               | (np.abs(mid[1]) < gtol) | (np.abs(mid[1] - Ly) < gtol))
+    wall_facets = np.intersect1d(m.boundary_facets(), np.flatnonzero(~on_cell))
+    fixed = bu.get_dofs(wall_facets).all()
+    tu = np.empty(bu.N, np.int64)
+    for comp in bu.split_indices():
+        loc = bu.doflocs[:, comp]
+        tu[comp] = comp[_periodic_map(loc, Lx, Ly, 1e-7 * max(Lx, Ly), 1e-3 * hmax)]
+    tp = _periodic_map(bp.doflocs, Lx, Ly, 1e-7 * max(Lx, Ly), 1e-3 * hmax)
+    target = np.concatenate([tu, bu.N + tp])
+    keep = np.setdiff1d(np.unique(target), fixed)
+    keep = keep[keep != bu.N + tp[0]]            # pressure gauge: p = 0 at one node
+    col = -np.ones(bu.N + bp.N, np.int64)
+    col[keep] = np.arange(keep.size)
+    rows = np.arange(bu.N + bp.N)
+    sel = col[target] >= 0
+    T = sp.csr_matrix((np.ones(sel.sum()), (rows[sel], col[target][sel])),
+                      shape=(bu.N + bp.N, keep.size))
+    return T, keep.size
+
+
 def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
                mesh_size=None, inertia: bool = False, tol: float = 1e-10,
                max_iter: int = 50) -> FEMSolution:
@@ -180,28 +208,8 @@ def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
     B = asm(divf, bu, bp)
     b = np.concatenate([asm(load, bu), np.zeros(bp.N)])
     K = bmat([[A, -B.T], [-B, None]], "csr")
-    # No-slip on every boundary facet that is not on the cell faces.
-    tol = 1e-8 * max(Lx, Ly)
-    mid = m.p[:, m.facets].mean(axis=1)
-    on_cell = ((np.abs(mid[0]) < tol) | (np.abs(mid[0] - Lx) < tol)
-               | (np.abs(mid[1]) < tol) | (np.abs(mid[1] - Ly) < tol))
-    wall_facets = np.intersect1d(m.boundary_facets(), np.flatnonzero(~on_cell))
-    fixed = bu.get_dofs(wall_facets).all()
-    # Periodic condensation of velocity (per component) and pressure DOFs.
-    tu = np.empty(bu.N, np.int64)
-    for comp in bu.split_indices():
-        loc = bu.doflocs[:, comp]
-        tu[comp] = comp[_periodic_map(loc, Lx, Ly, 1e-7 * max(Lx, Ly), 1e-3 * hmax)]
-    tp = _periodic_map(bp.doflocs, Lx, Ly, 1e-7 * max(Lx, Ly), 1e-3 * hmax)
-    target = np.concatenate([tu, bu.N + tp])
-    keep = np.setdiff1d(np.unique(target), fixed)
-    keep = keep[keep != bu.N + tp[0]]            # pressure gauge: p = 0 at one node
-    col = -np.ones(bu.N + bp.N, np.int64)
-    col[keep] = np.arange(keep.size)
-    rows = np.arange(bu.N + bp.N)
-    sel = col[target] >= 0
-    T = sp.csr_matrix((np.ones(sel.sum()), (rows[sel], col[target][sel])),
-                      shape=(bu.N + bp.N, keep.size))
+    T, n_dofs = _condensation(m, bu, bp, Lx, Ly, hmax)
+
     @BilinearForm
     def convection(u, v, w):
         gu = grad(u)
@@ -234,7 +242,7 @@ def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
 
     U = along.assemble(bu, u=bu.interpolate(u)) / (Lx * Ly)
     k = mu * U / (rho * np.linalg.norm(f))
-    return FEMSolution(k, U, keep.size, hmax, bu, u, (Lx, Ly))
+    return FEMSolution(k, U, n_dofs, hmax, bu, u, (Lx, Ly))
 
 
 def fem_reference(geometry, mu, rho, force, mesh_size=None, inertia=False):

@@ -184,6 +184,13 @@ def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per, nearest=None):
     c1 = np.where(quad, -(2 * r + r * r), np.where(ok, -r, 0.0))
     c2 = np.where(quad, 0.5 * (r + r * r), 0.0)
     interp = _Interpolation(xf, kernel, h, rc, dim, lo, L, per)
+    ptr, idx, w, bound = _ghost_operator(interp, xc, a, tdir, c1, c2, quad, ns)
+    return ptr, idx, w, bound, kind
+
+
+def _ghost_operator(interp, xc, a, tdir, c1, c2, quad, ns):
+    """The CSR ghost operator v_j = c1_j v(x_c + a t) + c2_j v(x_c + 2a t) from the MLS
+    weights of the samples, and the damping bound 1 + max_k |g_jk| per solid particle."""
     p1, i1, w1 = interp(xc + a[:, None] * tdir)
     # the second sample only where the quadratic uses it (elsewhere c2 = 0)
     p2q, i2, w2 = interp((xc + 2 * a[:, None] * tdir)[quad])
@@ -210,7 +217,7 @@ def mirror_weights(mod, P, xf, kernel, h, rc, dim, lo, L, per, nearest=None):
         amax = np.zeros(ns)
         np.maximum.at(amax, np.repeat(np.arange(ns), counts), np.abs(w))
         bound[:ns] = 1.0 + amax
-    return ptr, idx, w, bound, kind
+    return ptr, idx, w, bound
 
 
 def _directions(nrm, theta, nphi):

@@ -138,15 +138,16 @@ def prepare(scene, particles, kernel, eos, boundary, integrator, cfg, fluid, lay
                        solid_pressure=cfg["boundary"].get("pressure", "fixed"),
                        advect=lay.mode == "eulerian")
     t_import = time.perf_counter() - t0
-    lo, L, per, nlat = scene.box(lay.support)
+    dom = scene.domain(lay.support)
+    lo, L, per = dom.lo, dom.L, dom.periodic
+    nlat = np.rint(L / lay.dx).astype(int)
     P = _params(scene, particles, kernel, boundary, cfg, fluid, lay, lo, L, per)
     dtype = np.dtype(cfg["run"]["precision"])      # the engine specialises on it
     S = initial_state(particles.x_fluid, P.nc, fluid.density, dtype)
-    cell_lo, cell_hi = scene.geometry.cell(lay.dx, lay.support)
     eng = PreparedEngine(
         module=mod, P=P, S=S, ST=None, dim=dim, dx=lay.dx, h=lay.h, support=lay.support,
         lo=lo, L=L, periodic=per, lattice_shape=nlat, mass=fluid.density * lay.dx**dim,
-        cell_volume=float(np.prod(cell_hi - cell_lo)), force_direction=fluid.force_direction,
+        cell_volume=dom.cell_volume, force_direction=fluid.force_direction,
         kernel=kernel, boundary=boundary, mode=lay.mode, damping_rate=0.0,
         timings={"module_import_s": t_import})
     tc = time.perf_counter()
@@ -172,7 +173,9 @@ def _params(scene, particles, kernel, boundary, cfg, fluid, lay, lo, L, per) -> 
     cs = L / nc
     nc3 = pad3(nc, dim, 1).astype(np.int64)
     ncells = int(np.prod(nc3))
-    sdf, sdf_lo, sdf_h, sdf_n = scene.sdf_grid(rc)
+    field = scene.distance_field(rc)
+    sdf, sdf_lo, sdf_h = field.values, field.lo, field.spacing
+    sdf_n = np.array(field.shape[:dim])
     xs = np.ascontiguousarray(particles.x_solid, dtype=np.float64)
     if xs.shape[0] == 0:
         xs = np.zeros((0, dim))

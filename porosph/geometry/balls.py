@@ -93,61 +93,9 @@ def union_nearest(pts, balls, R, L, out_d, out_n):
             for d in range(3):
                 out_n[i, d] = (x[d] - balls[kout, d]) / r if r > 0.0 else 0.0
             continue
-        best = 1e300
         nb = np.zeros(3)
-        # free radial projections
-        for t in range(nl):
-            k = loc[t]
-            r = math.sqrt((x[0] - balls[k, 0]) ** 2 + (x[1] - balls[k, 1]) ** 2
-                          + (x[2] - balls[k, 2]) ** 2)
-            dist = abs(R - r)
-            if dist >= best or r == 0.0:
-                continue
-            for d in range(3):
-                p[d] = balls[k, d] + R * (x[d] - balls[k, d]) / r
-            if not _inside_other(p, balls, loc, nl, R2, k, -1):
-                best = dist
-                for d in range(3):
-                    nb[d] = p[d] - x[d]
-        # free points of the neck circles
-        for t in range(nl):
-            ka = loc[t]
-            ra = math.sqrt((x[0] - balls[ka, 0]) ** 2 + (x[1] - balls[ka, 1]) ** 2
-                           + (x[2] - balls[ka, 2]) ** 2)
-            if abs(R - ra) >= best:
-                continue              # the circle lies on sphere a: no nearer than |R - ra|
-            for u in range(t + 1, nl):
-                kb = loc[u]
-                e0 = balls[kb, 0] - balls[ka, 0]
-                e1 = balls[kb, 1] - balls[ka, 1]
-                e2 = balls[kb, 2] - balls[ka, 2]
-                D = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-                if D >= 2.0 * R or D == 0.0:
-                    continue
-                e0 /= D
-                e1 /= D
-                e2 /= D
-                rho = math.sqrt(R2 - 0.25 * D * D)
-                w0 = x[0] - 0.5 * (balls[ka, 0] + balls[kb, 0])
-                w1 = x[1] - 0.5 * (balls[ka, 1] + balls[kb, 1])
-                w2 = x[2] - 0.5 * (balls[ka, 2] + balls[kb, 2])
-                s = w0 * e0 + w1 * e1 + w2 * e2
-                w0 -= s * e0
-                w1 -= s * e1
-                w2 -= s * e2
-                wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-                if wn == 0.0:
-                    continue              # on the axis: every circle point is as near
-                dist = math.sqrt(s * s + (wn - rho) ** 2)
-                if dist >= best:
-                    continue
-                p[0] = x[0] - s * e0 + (rho / wn - 1.0) * w0
-                p[1] = x[1] - s * e1 + (rho / wn - 1.0) * w1
-                p[2] = x[2] - s * e2 + (rho / wn - 1.0) * w2
-                if not _inside_other(p, balls, loc, nl, R2, ka, kb):
-                    best = dist
-                    for d in range(3):
-                        nb[d] = p[d] - x[d]
+        best = _free_projection(x, balls, loc, nl, R, R2, p, nb)
+        best = _free_neck_point(x, balls, loc, nl, R, R2, p, nb, best)
         if best < 1e300 and best > 0.0:
             out_d[i] = -best
             for d in range(3):
@@ -158,3 +106,71 @@ def union_nearest(pts, balls, R, L, out_d, out_n):
             out_d[i] = -lb
             for d in range(3):
                 out_n[i, d] = (x[d] - balls[klb, d]) / r if r > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _free_projection(x, balls, loc, nl, R, R2, p, nb):
+    """The nearest radial projection of x onto a sphere that lies on no other ball: its
+    distance (1e300 if none), and nb = that point - x."""
+    best = 1e300
+    # free radial projections
+    for t in range(nl):
+        k = loc[t]
+        r = math.sqrt((x[0] - balls[k, 0]) ** 2 + (x[1] - balls[k, 1]) ** 2
+                      + (x[2] - balls[k, 2]) ** 2)
+        dist = abs(R - r)
+        if dist >= best or r == 0.0:
+            continue
+        for d in range(3):
+            p[d] = balls[k, d] + R * (x[d] - balls[k, d]) / r
+        if not _inside_other(p, balls, loc, nl, R2, k, -1):
+            best = dist
+            for d in range(3):
+                nb[d] = p[d] - x[d]
+    return best
+
+
+@njit(cache=True)
+def _free_neck_point(x, balls, loc, nl, R, R2, p, nb, best):
+    """The nearest point of a neck circle (where two spheres meet) that lies in no third
+    ball, if nearer than ``best``: its distance, and nb = that point - x."""
+    # free points of the neck circles
+    for t in range(nl):
+        ka = loc[t]
+        ra = math.sqrt((x[0] - balls[ka, 0]) ** 2 + (x[1] - balls[ka, 1]) ** 2
+                       + (x[2] - balls[ka, 2]) ** 2)
+        if abs(R - ra) >= best:
+            continue              # the circle lies on sphere a: no nearer than |R - ra|
+        for u in range(t + 1, nl):
+            kb = loc[u]
+            e0 = balls[kb, 0] - balls[ka, 0]
+            e1 = balls[kb, 1] - balls[ka, 1]
+            e2 = balls[kb, 2] - balls[ka, 2]
+            D = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+            if D >= 2.0 * R or D == 0.0:
+                continue
+            e0 /= D
+            e1 /= D
+            e2 /= D
+            rho = math.sqrt(R2 - 0.25 * D * D)
+            w0 = x[0] - 0.5 * (balls[ka, 0] + balls[kb, 0])
+            w1 = x[1] - 0.5 * (balls[ka, 1] + balls[kb, 1])
+            w2 = x[2] - 0.5 * (balls[ka, 2] + balls[kb, 2])
+            s = w0 * e0 + w1 * e1 + w2 * e2
+            w0 -= s * e0
+            w1 -= s * e1
+            w2 -= s * e2
+            wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            if wn == 0.0:
+                continue              # on the axis: every circle point is as near
+            dist = math.sqrt(s * s + (wn - rho) ** 2)
+            if dist >= best:
+                continue
+            p[0] = x[0] - s * e0 + (rho / wn - 1.0) * w0
+            p[1] = x[1] - s * e1 + (rho / wn - 1.0) * w1
+            p[2] = x[2] - s * e2 + (rho / wn - 1.0) * w2
+            if not _inside_other(p, balls, loc, nl, R2, ka, kb):
+                best = dist
+                for d in range(3):
+                    nb[d] = p[d] - x[d]
+    return best

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from porosph.schema import Field
-from porosph.geometry import Geometry, GeometrySpec
+from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
 
@@ -19,12 +19,9 @@ class Box(Geometry):
     def reference_length(self):
         return self.size
 
-    def box(self, dx, support_radius):
-        return (np.zeros(self.dim), np.full(self.dim, self.size),
-                np.ones(self.dim, dtype=bool))
-
-    def cell(self, dx, support_radius):
-        return np.zeros(self.dim), np.full(self.dim, self.size)
+    def domain(self, dx, margin):
+        lo, L = np.zeros(self.dim), np.full(self.dim, self.size)
+        return Domain(lo, L, np.ones(self.dim, dtype=bool), lo, lo + L)
 
     def signed_distance(self, points):
         # No wall anywhere: a large positive distance.
@@ -34,8 +31,12 @@ class Box(Geometry):
     def porosity(self):
         return 1.0
 
-    def velocity_scale(self, nu, force):
-        return force * self.size**2 / (8.0 * nu)
+    def permeability_estimate(self):
+        return None                      # no solid: no permeability
+
+    def flow_scales(self):
+        # the scale of a slit as wide as the box: u_max = f size^2 / (8 nu)
+        return FlowScales(self.size, "peak", 1.5, "Re = u_max l / nu")
 
     def describe(self):
         return {"type": self.name, "size": self.size}
@@ -45,4 +46,5 @@ class Box(Geometry):
 def porosph_geometries():
     return [GeometrySpec("box", Box, params={
         "size": Field(float, check=lambda v: v > 0, allowed="> 0", doc="edge of the cube, m")},
-        description="periodic box of fluid, no solid (benchmarks, invariants)")]
+        description="periodic box of fluid, no solid (benchmarks, invariants)",
+        example={"dimension": 2, "geometry": {"type": "box", "size": 1e-3}, "resolution": 12})]

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from porosph.schema import ConfigError, Field
-from porosph.geometry import Geometry, GeometrySpec
+from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
 C_MAX = {"square": math.pi / 4, "hexagonal": math.pi / (2 * math.sqrt(3))}
@@ -72,11 +72,9 @@ class Cylinders(Geometry):
     def reference_length(self):
         return self.L
 
-    def box(self, dx, support_radius):
-        return (np.zeros(2), np.array([self.L, self.Ly]), np.ones(2, dtype=bool))
-
-    def cell(self, dx, support_radius):
-        return np.zeros(2), np.array([self.L, self.Ly])
+    def domain(self, dx, margin):
+        lo, L = np.zeros(2), np.array([self.L, self.Ly])
+        return Domain(lo, L, np.ones(2, dtype=bool), lo, lo + L)
 
     def signed_distance(self, points):
         pts = np.asarray(points, dtype=float)
@@ -93,9 +91,6 @@ class Cylinders(Geometry):
     def porosity(self):
         return 1.0 - self.solid_fraction
 
-    @property
-    def characteristic_length(self):
-        return 2 * self.a
 
     def permeability_estimate(self):
         """A-priori k (for the velocity scale and a target Reynolds number): the dilute series
@@ -111,15 +106,15 @@ class Cylinders(Geometry):
         gebart = pre * (math.sqrt(C_MAX[self.arrangement] / c) - 1) ** 2.5 * a * a
         return dilute if c < 0.3 and dilute > 0 else gebart
 
-    def velocity_scale(self, nu, force):
-        return 3.0 * self.permeability_estimate() * force / (nu * self.porosity)
-
-    def reynolds(self, u_along, superficial, nu):
-        return abs(superficial) * 2 * self.a / nu, "Re = U d / nu (U superficial, d = 2a)"
+    def flow_scales(self):
+        # the peak pore speed about three times the intrinsic mean U / phi
+        return FlowScales(2 * self.a, "superficial", 3.0 / self.porosity,
+                          "Re = U d / nu (U superficial, d = 2a)")
 
     def describe(self):
+        # the height too: a hexagonal cell fitted to a lattice has its own (rounded) height
         return {"type": self.name, "cell_size": self.L, "arrangement": self.arrangement,
-                "radius": self.a, "solid_fraction": None}
+                "radius": self.a, "solid_fraction": None, "height": self.Ly}
 
 
 @hookimpl
@@ -134,4 +129,7 @@ def porosph_geometries():
                         doc="cylinder radius, m (instead of solid_fraction)"),
         "height": Field((float, type(None)), None, check=lambda v: v > 0, allowed="> 0",
                         doc="cell height, m (set by fitting to the lattice; normally null)"),
-    }, description="periodic square or hexagonal array of cylinders, exact signed distance")]
+    }, description="periodic square or hexagonal array of cylinders, exact signed distance",
+        example={"dimension": 2, "geometry": {"type": "cylinders", "arrangement": "hexagonal",
+                                              "cell_size": 1e-3, "solid_fraction": 0.3},
+                 "resolution": 16})]

@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 from porosph.schema import ConfigError, Field
-from porosph.geometry import Geometry, GeometrySpec
+from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
 BASIS = {
@@ -254,11 +254,9 @@ class Lattice(Geometry):
     def overlapping(self):
         return self.x > TOUCHING[self.lattice] + 1e-12
 
-    def box(self, dx, support_radius):
-        return np.zeros(3), np.full(3, self.L), np.ones(3, dtype=bool)
-
-    def cell(self, dx, support_radius):
-        return np.zeros(3), np.full(3, self.L)
+    def domain(self, dx, margin):
+        lo, L = np.zeros(3), np.full(3, self.L)
+        return Domain(lo, L, np.ones(3, dtype=bool), lo, lo + L)
 
     def signed_distance(self, points):
         """Distance to the nearest wall point of the union of balls, negative inside; exact
@@ -282,9 +280,6 @@ class Lattice(Geometry):
     def porosity(self):
         return self.phi
 
-    @property
-    def characteristic_length(self):
-        return self.diameter
 
     def permeability_estimate(self):
         """Kozeny-Carman, k = d^2 phi^3 / (180 (1 - phi)^2) (Carman 1937, as in Bear 1972), as
@@ -292,11 +287,10 @@ class Lattice(Geometry):
         d = self.diameter
         return d * d * self.phi**3 / (180 * (1 - self.phi) ** 2)
 
-    def velocity_scale(self, nu, force):
-        return 3.0 * self.permeability_estimate() * force / (nu * self.phi)
-
-    def reynolds(self, u_along, superficial, nu):
-        return abs(superficial) * self.diameter / nu, "Re = U d / nu (U superficial, d = 2R)"
+    def flow_scales(self):
+        # the peak pore speed about three times the intrinsic mean U / phi
+        return FlowScales(self.diameter, "superficial", 3.0 / self.phi,
+                          "Re = U d / nu (U superficial, d = 2R)")
 
     def describe(self):
         return {"type": self.name, "lattice": self.lattice, "cell_size": self.L,
@@ -318,4 +312,7 @@ def porosph_geometries():
                                   allowed="> 0", doc="sphere radius in units of the cell edge"),
         "offset": Field(list, [0.5, 0.5, 0.5], length=3,
                         doc="position of the first sphere in units of the cell edge"),
-    }, description="SC/BCC/FCC sphere lattices, consolidated below touching, exact porosity")]
+    }, description="SC/BCC/FCC sphere lattices, consolidated below touching, exact porosity",
+        example={"dimension": 3, "geometry": {"type": "lattice", "lattice": "bcc",
+                                              "cell_size": 1e-3, "porosity": 0.15},
+                 "resolution": 12})]

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from porosph.schema import ConfigError, Field
-from porosph.geometry import Geometry, GeometrySpec
+from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
 
@@ -31,9 +31,9 @@ class Plates(Geometry):
     def reference_length(self):
         return self.gap
 
-    def _n_along(self, dx, support_radius):
-        # Periodic axes need at least 3 cells of the support radius (cell list) plus a margin.
-        n_min = math.ceil(3.0 * support_radius / dx) + 1
+    def _n_along(self, dx, margin):
+        # Periodic axes need at least 3 margins (the engine's cell list) plus a spacing.
+        n_min = math.ceil(3.0 * margin / dx) + 1
         if self.length is None:
             return max(n_min, 8)
         n = round(self.length / dx)
@@ -42,25 +42,21 @@ class Plates(Geometry):
                               f"{n_min * dx:.4g} m (3 kernel supports) at this resolution")
         return n
 
-    def box(self, dx, support_radius):
-        layers = math.ceil(support_radius / dx - 1e-9)
+    def domain(self, dx, margin):
+        """Periodic along the plates; along y the gap and ``margin`` of solid (whole
+        spacings) behind each wall; the Darcy cell is the gap."""
+        layers = math.ceil(margin / dx - 1e-9)
         t = layers * dx
-        n = self._n_along(dx, support_radius)
+        n = self._n_along(dx, margin)
         lo = np.zeros(self.dim)
         L = np.full(self.dim, n * dx)
         lo[1] = -t
         L[1] = self.gap + 2 * t
         periodic = np.ones(self.dim, dtype=bool)
         periodic[1] = False
-        return lo, L, periodic
-
-    def cell(self, dx, support_radius):
-        lo, L, _ = self.box(dx, support_radius)
-        clo = lo.copy()
-        chi = lo + L
-        clo[1] = 0.0
-        chi[1] = self.gap
-        return clo, chi
+        clo, chi = lo.copy(), lo + L
+        clo[1], chi[1] = 0.0, self.gap
+        return Domain(lo, L, periodic, clo, chi)
 
     def signed_distance(self, points):
         y = np.asarray(points)[:, 1]
@@ -70,22 +66,15 @@ class Plates(Geometry):
     def porosity(self):
         return 1.0     # the cell is the gap
 
-    def velocity_scale(self, nu, force):
-        return force * self.gap**2 / (8.0 * nu)   # u_max of plane Poiseuille flow
-
-    def reynolds(self, u_along, superficial, nu):
-        u = float(np.max(np.abs(u_along))) if u_along.size else 0.0
-        return u * self.gap / nu, "Re = u_max gap / nu (Morris et al. 1997)"
+    def flow_scales(self):
+        # plane Poiseuille flow: u_max = 1.5 U
+        return FlowScales(self.gap, "peak", 1.5, "Re = u_max gap / nu (Morris et al. 1997)")
 
     def describe(self):
         return {"type": self.name, "gap": self.gap}
 
     def permeability_estimate(self):
         return self.exact_permeability()
-
-    def force_for_reynolds(self, reynolds, nu):
-        # Re = u_max gap / nu with u_max = F gap^2 / (8 nu)
-        return 8.0 * reynolds * nu * nu / self.gap**3
 
     # --- reference solution -------------------------------------------------------------
     def exact_permeability(self):
@@ -103,4 +92,5 @@ def porosph_geometries():
             "length": Field((float, type(None)), None, check=lambda v: v > 0, allowed="> 0",
                             doc="periodic length along the plates, m; null: the minimum"),
         },
-        description="two parallel plates normal to y, wetted surfaces at y = 0 and y = gap")]
+        description="two parallel plates normal to y, wetted surfaces at y = 0 and y = gap",
+        example={"dimension": 2, "geometry": {"type": "plates", "gap": 1e-3}, "resolution": 12})]
