@@ -112,6 +112,8 @@ class Simulation:
             numba.set_num_threads(min(rcfg["threads"], numba.config.NUMBA_NUM_THREADS))
         log = (lambda *a: None) if quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
         wall0 = time.perf_counter()
+        if self.state is not None:           # run before: start again from a fresh engine
+            self.engine = self.plan = self.state = None
         eng = self.prepare()
         plan = self.plan
         loop = Loop(eng, plan)

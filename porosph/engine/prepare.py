@@ -86,7 +86,7 @@ class PreparedEngine:
         self.P = self.P._replace(eos=eos_params, ps=ps, psol=np.full(n, ps))
         return ps
 
-    def chunk_function(self, integrator_name: str = ""):
+    def chunk_function(self):
         """The compiled step loop the plan's mode and step scheme use (compiled, or loaded
         from the disk cache, by a call with zero steps): ``advance(nsteps)``."""
         mod, S, P, ST, dt = self.module, self.S, self.P, self.ST, self.plan.dt
