@@ -37,6 +37,10 @@ def test_run_writes_summary_and_vtu(tmp_path):
     assert s["converged"] is True and s["kernel"] == "wendland_c2"
     assert abs(s["permeability"] / (1e-6 / 12) - 1) < 0.05
     assert s["config"]["geometry"] == {"type": "plates", "gap": 1e-3, "length": None}
+    # the run plan that ran, as porosph.plan decided it
+    plan = s["plan"]
+    assert plan["mode"] == s["mode"] and plan["dt"] == s["dt"] and plan["h"] == s["h"]
+    assert plan["dt_limited_by"] == s["dt_limited_by"] and plan["chunk_steps"] >= 1
     m = meshio.read(out / "final.vtu")
     n = s["n_fluid"] + s["n_solid"]
     assert m.points.shape == (n, 3)
@@ -47,6 +51,13 @@ def test_run_writes_summary_and_vtu(tmp_path):
     fluid = m.point_data["kind"] == 0
     assert m.point_data["velocity"][fluid, 0].mean() > 0
     assert np.all(m.point_data["velocity"][~fluid] == 0)
+
+
+def test_a_simulation_run_twice_gives_the_same_result():
+    sim = pph.Simulation.from_config(dict(CASE, run={"stop": "steps", "max_steps": 200}))
+    a, b = sim.run(quiet=True), sim.run(quiet=True)
+    assert a.steps == b.steps == 200
+    np.testing.assert_array_equal(a.v_fluid, b.v_fluid)
 
 
 def test_cli_bad_config_exits_with_message(tmp_path, capsys):
