@@ -22,5 +22,7 @@ __all__ = ["ConfigError", "Fluid", "Geometry", "Plates", "Result", "Scene", "Sim
 
 
 def run(config, out_dir=None, overrides=None, **kw) -> Result:
-    """Load a config (path or dict), run it and return the Result."""
-    return Simulation.from_config(config, overrides).run(out_dir=out_dir, **kw)
+    """Load a config (path or dict), run it and return the Result; with ``run.directions``
+    one solve per axis and the permeability tensor (``result.tensor``)."""
+    from porosph.tensor import solve
+    return solve(config, out_dir=out_dir, overrides=overrides, **kw)

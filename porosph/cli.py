@@ -19,12 +19,19 @@ def _parse_set(items):
 
 
 def cmd_run(a):
-    from porosph.simulation import Simulation
+    import numpy as np
+    from porosph.tensor import solve
     cfg_path = Path(a.config)
     out = Path(a.out) if a.out else Path("runs") / cfg_path.stem
-    sim = Simulation.from_config(cfg_path, _parse_set(a.set))
-    res = sim.run(out_dir=out, resume=a.resume, quiet=a.quiet)
+    res = solve(cfg_path, out_dir=out, overrides=_parse_set(a.set), resume=a.resume,
+                quiet=a.quiet)
     s = res.summary()
+    if res.tensor and res.tensor["directions"]:
+        K = np.array([[np.nan if v is None else v for v in row]
+                      for row in s["permeability_tensor"]])
+        print("permeability tensor (m^2, rows and columns x, y, z):")
+        for row in K:
+            print("  " + "  ".join(f"{v:12.5g}" for v in row))
     print(f"permeability {s['permeability']:.6g} m^2 ({s['permeability_mD']:.6g} mD)  "
           f"porosity {s['porosity']}  Re {s['reynolds']:.3g}  steps {s['steps']}  "
           f"t {s['simulated_time']:.4g} s  wall {s['wall_seconds']:.1f} s  "

@@ -27,8 +27,9 @@ def case_schema() -> dict:
     return {
         "dimension": Field(int, 2, choices=(2, 3), doc="spatial dimension"),
         "geometry": Field(dict, doc="geometry source: mapping with 'type' and its options"),
-        "resolution": Field(int, check=lambda v: v >= 4, allowed=">= 4",
-                            doc="particles across the geometry's reference length"),
+        "resolution": Field((int, type(None)), None, check=lambda v: v >= 4, allowed=">= 4",
+                            doc="particles across the geometry's reference length (required, "
+                                "except for a geometry whose image sets it: ct)"),
         "fluid": _fluid_schema(),
         "cull_solids": Field(bool, True, doc="skip solid particles farther than the kernel "
                              "support from the pore space (they never interact)"),
@@ -84,6 +85,10 @@ def _time_step_schema() -> dict:
     }
 
 
+def _axes_ok(v):
+    return len(v) > 0 and len(set(v)) == len(v) and all(a in ("x", "y", "z") for a in v)
+
+
 def _run_schema() -> dict:
     return {
         "mode": Field(str, "auto", choices=("auto", "dynamic", "creeping", "eulerian"),
@@ -109,6 +114,11 @@ def _run_schema() -> dict:
                                 "(final.vtu + summary.json) of the same geometry, whose "
                                 "velocity and pressure are interpolated onto this run's "
                                 "particles (Shepard kernel average)"),
+        "directions": Field((list, type(None)), None, item_type=str, check=_axes_ok,
+                            allowed="a list of distinct axes among x, y, z",
+                            doc="the permeability tensor: one solve per listed axis, the force "
+                                "along it with the same magnitude (fluid.reynolds or "
+                                "|fluid.body_force|); null: one solve along fluid.body_force"),
         "stop": Field(str, "steady", choices=("steady", "end_time", "steps"),
                       doc="stop criterion"),
         "tolerance": Field(float, 1.0e-5, **positive(
@@ -215,6 +225,9 @@ def resolve(data: dict, src: str | None = None) -> dict:
     gopts = validate_mapping({k: v for k, v in geo.items() if k != "type"},
                              gspec.params, "geometry", src)
     cfg["geometry"] = {"type": gspec.name, **gopts}
+    if cfg["resolution"] is None and not getattr(gspec.cls, "image_resolution", False):
+        raise ConfigError(f"{src + ': ' if src else ''}missing required key 'resolution' "
+                          "(particles across the geometry's reference length)")
     gspec.cls.check_config(cfg, src)
     if cfg["run"]["stop"] == "end_time" and cfg["run"]["end_time"] is None:
         _fail(src, "run.end_time", None, "is required when run.stop is 'end_time'")

@@ -56,6 +56,12 @@ def porosph_geometries():
 
 
 @hookspec
+def porosph_image_readers():
+    """Return a list of :class:`porosph.io.images.ImageReaderSpec`: readers of voxel images
+    for ``geometry: {type: ct}`` (a path and the geometry options -> an array (z, y, x))."""
+
+
+@hookspec
 def porosph_schemes():
     """Return a list of :class:`porosph.schemes.Scheme`: named recipes of default components."""
 

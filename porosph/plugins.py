@@ -24,6 +24,8 @@ DEFAULT_PLUGINS = (
     "porosph.geometry.box",
     "porosph.geometry.cylinders",
     "porosph.geometry.lattice",
+    "porosph.geometry.ct",
+    "porosph.io.images",
     "porosph.schemes.morris1997",
 )
 
@@ -35,6 +37,7 @@ CATEGORIES = {
     "integrator": "porosph_integrators",
     "geometry": "porosph_geometries",
     "scheme": "porosph_schemes",
+    "image_reader": "porosph_image_readers",
 }
 
 

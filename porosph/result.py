@@ -50,6 +50,9 @@ class Result:
     # from each continuation, porosph.boundaries.mirror.KIND_NAMES)
     wall_model: dict | None = None
     plan: dict | None = None             # the run plan (porosph.plan.RunPlan.describe)
+    superficial_velocity_vector: list | None = None   # m/s, per physical axis
+    connected_porosity: float | None = None           # pore space that carries flow (images)
+    tensor: dict | None = None           # porosph.tensor.tensor_summary
 
     @property
     def permeability_mD(self):
@@ -67,6 +70,9 @@ class Result:
             "reynolds_definition": self.reynolds_definition,
             "superficial_velocity": self.superficial_velocity,
             "intrinsic_velocity": self.intrinsic_velocity,
+            "superficial_velocity_vector": self.superficial_velocity_vector,
+            "connected_porosity": self.connected_porosity,
+            **(self.tensor or {"permeability_tensor": None}),
             "permeability_marched": self.permeability_marched,
             "extrapolation": self.extrapolation,
             "mode": self.mode,
@@ -133,8 +139,22 @@ def build_result(engine, plan, loop, fluid, geometry, config, n_solid_total, wal
         x_solid=engine.P.xs.copy(), solid_pressure=engine.P.ps,
         permeability_marched=k_marched, extrapolation=extra, mode=plan.mode,
         wall_model=engine.wall_model, plan=plan.describe(),
+        superficial_velocity_vector=[float(u) for u in engine.superficial_velocity_vector()],
+        connected_porosity=getattr(geometry, "connected_porosity", None),
+        tensor=_one_column(engine, fluid),
         step_scheme=(("split" if plan.split_step else "one_pass") if fixed else
                      config["integrator"]["type"] + (" (split)" if plan.split_step else "")))
+
+
+def _one_column(engine, fluid):
+    """A single solve along a coordinate axis gives that column of the tensor."""
+    f = np.asarray(fluid.body_force, float)
+    axis = np.flatnonzero(f)
+    if axis.size != 1:
+        return None
+    col = fluid.dynamic_viscosity * engine.superficial_velocity_vector() / (
+        fluid.density * fluid.force_magnitude)
+    return tensor_summary({int(axis[0]): col}, engine.dim, {})
 
 
 def flow_warnings(res: Result, plan, engine, fluid, run: dict) -> list:
@@ -167,4 +187,26 @@ def flow_warnings(res: Result, plan, engine, fluid, run: dict) -> list:
             f"change/window {last if last is None else f'{last:.2e}'} against "
             f"run.tolerance {run['tolerance']}): the permeability is not the steady one; "
             f"raise run.max_steps or resume from the checkpoint")
+    return out
+
+
+def tensor_summary(columns: dict, dim: int, per_direction: dict) -> dict:
+    """The tensor (dim x dim, None where the column is not solved), its symmetry error and
+    principal values and directions where every column is solved."""
+    K = [[None] * dim for _ in range(dim)]
+    for j, col in columns.items():
+        for i in range(dim):
+            K[i][j] = float(col[i])
+    out = {"permeability_tensor": K, "tensor_symmetry_error": None,
+           "principal_permeabilities": None, "principal_directions": None,
+           "directions": per_direction,
+           "tensor_definition": "K_ij = mu U_i / (rho0 |f|) with f = |f| e_j; rows and "
+                                "columns physical x, y, z"}
+    if len(columns) == dim:
+        A = np.array(K, float)
+        out["tensor_symmetry_error"] = float(np.linalg.norm(A - A.T) / np.linalg.norm(A))
+        w, v = np.linalg.eigh(0.5 * (A + A.T))
+        order = np.argsort(w)[::-1]
+        out["principal_permeabilities"] = [float(x) for x in w[order]]
+        out["principal_directions"] = [[float(x) for x in v[:, k]] for k in order]
     return out

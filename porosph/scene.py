@@ -25,7 +25,14 @@ class Particles:
 
 
 class Scene:
-    def __init__(self, geometry, resolution: int):
+    def __init__(self, geometry, resolution: int | None):
+        if getattr(geometry, "image_resolution", False):
+            if resolution is not None and int(resolution) != geometry.resolution:
+                raise ConfigError(
+                    f"resolution = {resolution}: a {geometry.name} volume sets its own, its "
+                    f"voxels along x over voxels_per_particle = {geometry.resolution}; leave "
+                    "resolution out")
+            resolution = geometry.resolution
         self.resolution = int(resolution)
         self.dx = geometry.reference_length / self.resolution
         self.geometry = geometry.fitted(self.dx)

@@ -62,7 +62,8 @@ STUDY_SCHEMA = {
 RESULT_COLUMNS = ["case", "config_hash", "porosity", "permeability", "permeability_mD",
                   "k_normalised", "k_normalised_by", "reynolds", "steps", "simulated_time",
                   "wall_seconds", "converged", "n_fluid", "n_solid", "k_reference",
-                  "reference", "error"]
+                  "reference", "error", "connected_porosity", "k_xx", "k_yy", "k_zz",
+                  "tensor_symmetry_error"]
 
 
 @dataclass
@@ -195,7 +196,16 @@ class Study:
             "converged": s["converged"], "n_fluid": s["n_fluid"], "n_solid": s["n_solid"],
             "k_reference": ref[0] if ref else "", "reference": ref[1] if ref else "",
             "error": s["permeability"] / ref[0] - 1 if ref else ""})
+        K = s.get("permeability_tensor") or []
+        row.update({"connected_porosity": _blank(s.get("connected_porosity")),
+                    "tensor_symmetry_error": _blank(s.get("tensor_symmetry_error")),
+                    **{f"k_{a}{a}": _blank(K[i][i]) if i < len(K) else ""
+                       for i, a in enumerate("xyz")}})
         return row
+
+
+def _blank(v):
+    return "" if v is None else v
 
 
 def _short(v):
@@ -257,9 +267,8 @@ def run_case(config, out_dir, threads):
     changed NUMBA_NUM_THREADS once its pool is up."""
     cfg = copy.deepcopy(config)
     cfg["run"]["threads"] = threads
-    from porosph.simulation import Simulation
-    sim = Simulation.from_config(cfg)
-    res = sim.run(out_dir=out_dir, resume=True, quiet=True)
+    from porosph.tensor import solve
+    res = solve(cfg, out_dir=out_dir, resume=True, quiet=True)
     return json.loads(json.dumps(res.summary()))
 
 

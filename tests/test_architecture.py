@@ -14,18 +14,18 @@ COMPONENT = FOUNDATION
 ALLOWED = {
     "schema": set(), "hookspec": set(), "fluid": set(), "result": {"plan"},
     "kernels": COMPONENT, "eos": COMPONENT, "integrators": COMPONENT, "schemes": COMPONENT,
-    "boundaries": COMPONENT, "geometry": COMPONENT, "plugins": FOUNDATION,
+    "boundaries": COMPONENT, "geometry": COMPONENT | {"io"}, "plugins": FOUNDATION,
     "config": {"schema", "plugins"},
     "scene": {"schema", "plugins"},
     "plan": {"schema", "fluid"},
     "engine": {"schema"},
-    "io": {"schema"},
+    "io": {"schema", "hookspec", "plugins"},
     "solvers": {"schema", "io"},
     "reference": {"schema", "geometry"},
     "analysis": {"schema", "io", "plugins", "scene", "geometry", "boundaries", "reference",
                  "config"},
 }
-TOP = {"__init__", "simulation", "study", "report", "viz", "bench", "cli"}
+TOP = {"__init__", "simulation", "tensor", "study", "report", "viz", "bench", "cli"}
 
 
 def _modules():

@@ -92,17 +92,29 @@ def voxel_plugin():
 
 
 NAMES = get_manager().names("geometry") + ["voxel_cylinder"]
+_FOLDER = []
+
+
+def _folder():
+    import tempfile
+    from pathlib import Path
+    if not _FOLDER:
+        _FOLDER.append(Path(tempfile.mkdtemp(prefix="porosph-contract-")))
+    return _FOLDER[0]
 
 
 def _geometry(name, resolution=None):
     spec = get_manager().lookup("geometry", name)
     assert spec.example is not None, f"geometry '{name}': GeometrySpec.example is missing"
-    cfg = dict(spec.example)
+    # an example may be a function of a folder that writes its input files there (ct)
+    cfg = dict(spec.example(_folder()) if callable(spec.example) else spec.example)
     cfg["fluid"] = {"body_force": [1.0] + [0.0] * (cfg["dimension"] - 1)}
     if resolution:
         cfg["resolution"] = resolution
         if "voxels" in cfg["geometry"]:
             cfg["geometry"] = dict(cfg["geometry"], voxels=resolution)
+        if cfg["geometry"]["type"] == "ct":          # the image sets the resolution
+            cfg["resolution"] = None
     cfg = load_config(cfg)
     return cfg, Scene.from_config(cfg)
 

@@ -122,6 +122,12 @@ class PreparedEngine:
         v = S.v.astype(np.float64, copy=False)
         return float(np.sum(vol * (v @ self.force_direction)) / self.cell_volume)
 
+    def superficial_velocity_vector(self) -> np.ndarray:
+        """(1/V_cell) sum_fluid V_i v_i, every component (m/s)."""
+        S = self.S
+        vol = self.mass / S.rho.astype(np.float64, copy=False)
+        return (vol @ S.v.astype(np.float64, copy=False)) / self.cell_volume
+
     def wall_distances(self, x) -> np.ndarray:
         """Signed wall distance (positive in the pore space) at the points x."""
         out = np.zeros(x.shape[0])
