@@ -229,7 +229,9 @@ def _directions(nrm, theta, nphi):
         return [ct * nrm + st * perp, ct * nrm - st * perp]
     ref = np.where(np.abs(nrm[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
     e1 = np.cross(nrm, ref)
-    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    n1 = np.linalg.norm(e1, axis=1)
+    e1 /= np.where(n1 > 0, n1, 1.0)[:, None]   # a zero normal (a ridge of a tabulated
+    #                                             distance) gives zero directions: no line fits
     e2 = np.cross(nrm, e1)
     # the rings staggered by half a step, so that successive rings fill each other's gaps
     off = 0.5 * (round(theta / 20.0) % 2)
