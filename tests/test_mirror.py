@@ -155,6 +155,7 @@ def test_unstable_run_names_under_resolved_pores():
     hint = sim.boundary.instability_hint(sim.prepare(), sim.particles)
     mean_d = float(hint.split("mean wall distance is ")[1].split(" dx")[0])
     assert 0.0 < mean_d < 0.5 and "boundary: morris" in hint
+    # plates: every ghost has its quadratic continuation, the hint has nothing to add
     sim = pph.Simulation.from_config(plates(10))
     assert sim.boundary.instability_hint(sim.prepare(), sim.particles) == ""
 

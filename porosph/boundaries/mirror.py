@@ -351,13 +351,16 @@ def static_data(engine, scene):
 
 
 def instability_hint(engine, particles) -> str:
-    """For an unstable run with mirror walls: how under-resolved the pores are (the model is
-    known to go unstable near pore closure, docs/choices.md "Wall model on curved walls"),
-    and what ran there."""
+    """For an unstable run with mirror walls where some solid particles have no room for the
+    quadratic continuation: how under-resolved the pores are (the model is known to go
+    unstable near pore closure, docs/choices.md "Wall model on curved walls"), and what ran
+    there; "" where every ghost has its continuation."""
     kind = engine.ghost_kind
     if kind is None or not kind.size:
         return ""
     share = float(np.mean((kind != NORMAL) & (kind != OBLIQUE)))
+    if share == 0.0:                     # every ghost has its continuation: nothing to add
+        return ""
     mean_d = float(np.mean(particles.wall_distance_fluid)) / engine.dx
     return (f" Mirror walls: the fluid's mean wall distance is {mean_d:.2f} dx and "
             f"{100 * share:.0f}% of the solid particles have no room for the quadratic "
