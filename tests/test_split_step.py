@@ -34,7 +34,8 @@ def test_split_and_one_pass_moving_particles_converge_together():
     """Re = 0.01 start-up where both steps are stable: they are the same scheme to first order
     in dt. Their mean velocities after 0.02 s differ by less than 0.3% at the viscous limit
     (measured 0.20%), and the difference halves with dt (measured 0.20% -> 0.10% -> 0.05%)."""
-    dt0 = pph.Simulation.from_config(_cyl(0.01, 20, "off")).dt
+    sim = pph.Simulation.from_config(_cyl(0.01, 20, "off"))
+    dt0 = 0.125 * sim.layout.h**2 / sim.fluid.nu          # the viscous limit (Morris 1997)
     diff = []
     for f in (1.0, 0.5):
         U = {}
