@@ -28,7 +28,8 @@ CASES = ["poiseuille_80", "morris_lattice_100", "morris_lattice_100_eulerian",
 
 
 def bench(tree: Path, json_path: Path, cases):
-    env = dict(os.environ, PYTHONPATH=str(tree))
+    # built-in components only: an installed plugin may need the newer API
+    env = dict(os.environ, PYTHONPATH=str(tree), POROSPH_DISABLE_PLUGIN_AUTOLOAD="1")
     subprocess.run([sys.executable, "-m", "porosph.bench", "--scaling", "--cases", *cases,
                     "--json", str(json_path)], env=env, cwd=tree, check=True)
     return json.loads(json_path.read_text())["rows"]
