@@ -26,7 +26,7 @@ def solve(config, out_dir=None, overrides=None, resume=False, quiet=False) -> Re
     the tensor. Returns the Result (for a tensor: that of the first direction, carrying
     ``tensor``)."""
     from porosph.simulation import Simulation
-    cfg = load_config(config, overrides) if not _resolved(config) else copy.deepcopy(config)
+    cfg = load_config(config, overrides)
     dirs = cfg["run"]["directions"]
     if not dirs:
         return Simulation.from_config(cfg).run(out_dir=out_dir, resume=resume, quiet=quiet)
@@ -82,8 +82,3 @@ def _brief(r: Result) -> dict:
     return {"permeability": r.permeability, "superficial_velocity": r.superficial_velocity_vector,
             "steps": r.steps, "converged": r.converged, "reynolds": r.reynolds,
             "wall_seconds": r.wall_seconds}
-
-
-def _resolved(config) -> bool:
-    return isinstance(config, dict) and isinstance(config.get("kernel"), dict) \
-        and "directions" in config.get("run", {})
