@@ -124,6 +124,7 @@ def build_result(engine, plan, loop, fluid, geometry, config, n_solid_total, wal
                  "error_estimate_definition": "max over the last two windows of "
                                               "|U_inf(t) - U_inf(t - n window)| / |U_inf|"}
     vol_fluid = float(np.sum(engine.mass / S.rho))
+    u_vec = engine.superficial_velocity_vector()
     from porosph.plan import measured_reynolds
     re, redef = measured_reynolds(geometry, S.v @ engine.force_direction, U, fluid.nu)
     fixed = plan.mode in ("creeping", "eulerian")
@@ -139,22 +140,21 @@ def build_result(engine, plan, loop, fluid, geometry, config, n_solid_total, wal
         x_solid=engine.P.xs.copy(), solid_pressure=engine.P.ps,
         permeability_marched=k_marched, extrapolation=extra, mode=plan.mode,
         wall_model=engine.wall_model, plan=plan.describe(),
-        superficial_velocity_vector=[float(u) for u in engine.superficial_velocity_vector()],
+        superficial_velocity_vector=[float(u) for u in u_vec],
         connected_porosity=getattr(geometry, "connected_porosity", None),
-        tensor=_one_column(engine, fluid),
+        tensor=_one_column(u_vec, engine.dim, fluid),
         step_scheme=(("split" if plan.split_step else "one_pass") if fixed else
                      config["integrator"]["type"] + (" (split)" if plan.split_step else "")))
 
 
-def _one_column(engine, fluid):
+def _one_column(u_vec, dim, fluid):
     """A single solve along a coordinate axis gives that column of the tensor."""
     f = np.asarray(fluid.body_force, float)
     axis = np.flatnonzero(f)
     if axis.size != 1:
         return None
-    col = fluid.dynamic_viscosity * engine.superficial_velocity_vector() / (
-        fluid.density * fluid.force_magnitude)
-    return tensor_summary({int(axis[0]): col}, engine.dim, {})
+    col = fluid.dynamic_viscosity * u_vec / (fluid.density * fluid.force_magnitude)
+    return tensor_summary({int(axis[0]): col}, dim, {})
 
 
 def flow_warnings(res: Result, plan, engine, fluid, run: dict) -> list:

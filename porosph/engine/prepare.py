@@ -158,7 +158,7 @@ def prepare(scene, particles, kernel, eos, boundary, integrator, cfg, fluid, lay
         timings={"module_import_s": t_import})
     tc = time.perf_counter()
     mod.fluid_wall_distances(S.x, P, np.zeros(S.x.shape[0]))
-    _static_wall_data(eng, scene)
+    _static_wall_data(eng, scene, damping=cfg["time_step"]["dt"] is None)
     mod.build_cells(S, eng.P)
     if lay.fixed:
         eng.ST = stencil(eng)
@@ -215,7 +215,7 @@ def initial_state(x, nc3, rho0, dtype) -> State:
         cell_count=np.zeros(ncells, np.int64), order=np.zeros(nf, np.int64))
 
 
-def _static_wall_data(eng: PreparedEngine, scene):
+def _static_wall_data(eng: PreparedEngine, scene, damping: bool = True):
     """What the walls fix for the whole run, from the fluid at rest on its lattice: the solid
     cell list, the boundary model's static data (kernel-sum depths, mirror-ghost weights) and
     the largest viscous damping rate, which bounds the time step."""
@@ -225,9 +225,10 @@ def _static_wall_data(eng: PreparedEngine, scene):
     mod.build_cells(S0, P)
     if eng.n_solid and eng.boundary.static_data is not None:
         eng.P = eng.boundary.static_data(eng, scene)
-    lam = np.zeros(eng.n_fluid)
-    mod.viscous_diagonal(S0, eng.P, lam)
-    eng.damping_rate = float(lam.max()) if lam.size else 0.0
+    if damping:              # only where the plan bounds dt by it (dt not given)
+        lam = np.zeros(eng.n_fluid)
+        mod.viscous_diagonal(S0, eng.P, lam)
+        eng.damping_rate = float(lam.max()) if lam.size else 0.0
 
 
 def stencil(eng: PreparedEngine) -> Stencil:
