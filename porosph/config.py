@@ -152,6 +152,19 @@ def _run_schema() -> dict:
                                "(docs/benchmarks/engine_precision.md)"),
         "max_density_deviation": Field(float, 0.2, **positive(
             "stop as unstable when max |rho - rho0| / rho0 exceeds this")),
+        "solver": Field(str, "auto", choices=("auto", "march", "steady"),
+                        doc="march: time marching to the stop criterion; steady: the creeping "
+                            "mode's equations linearised about rest and solved by "
+                            "preconditioned flexible GMRES (porosph.solvers.steady, "
+                            "docs/steady_solver.md); auto: march (the steady solver does not yet "
+                            "reach the march's accuracy in less time on the measured cases, "
+                            "docs/steady_solver.md)"),
+        "steady_max_iterations": Field(int, 400, check=lambda v: v >= 1, allowed=">= 1",
+                                       doc="the steady solver's Krylov iterations at most "
+                                           "(each one rate evaluation; the basis holds two "
+                                           "vectors per iteration)"),
+        "steady_check_every": Field(int, 10, check=lambda v: v >= 1, allowed=">= 1",
+                                    doc="iterations between the steady solver's k checks"),
     }
 
 

@@ -34,7 +34,7 @@ FIXED_MODES = ("creeping", "eulerian")
 # Flow scales of a geometry
 # --------------------------------------------------------------------------------------------
 
-def _scale_permeability(geometry) -> float:
+def scale_permeability(geometry) -> float:
     """The a-priori k that sets the velocity scale; a geometry without solid (k None) takes
     that of a slit as wide as its Reynolds length, k = l^2 / 12."""
     k = geometry.permeability_estimate()
@@ -44,7 +44,7 @@ def _scale_permeability(geometry) -> float:
 def velocity_scale(geometry, fluid) -> float:
     """A-priori peak fluid speed, for the sound-speed rule and the cell Reynolds number: the
     geometry's peak factor times the superficial velocity of Darcy's law, U = k f / nu."""
-    return (geometry.flow_scales().peak_factor * _scale_permeability(geometry)
+    return (geometry.flow_scales().peak_factor * scale_permeability(geometry)
             * fluid.force_magnitude / fluid.nu)
 
 
@@ -173,6 +173,7 @@ class RunPlan:
     chunk_steps: int                # steps per compiled chunk
     viscous_time: float             # l^2 / nu, s
     damping_rate: float | None      # largest viscous damping rate lambda_max, 1/s
+    solver: str = "march"           # march (time marching) or steady (porosph.solvers.steady)
 
     def __getattr__(self, name):        # the layout's fields read as the plan's own
         if name == "layout":
@@ -188,7 +189,7 @@ class RunPlan:
                 "window": self.window, "chunk_steps": self.chunk_steps,
                 "reynolds_estimate": lay.reynolds_estimate,
                 "cell_reynolds_estimate": lay.cell_reynolds_estimate,
-                "damping_rate": self.damping_rate}
+                "damping_rate": self.damping_rate, "solver": self.solver}
 
 
 def make_plan(lay: Layout, cfg: dict, scene, fluid, n_fluid: int, box_edges,
@@ -232,7 +233,28 @@ def make_plan(lay: Layout, cfg: dict, scene, fluid, n_fluid: int, box_edges,
         split_step = False
     chunk = cfg["run"]["chunk_steps"] or default_chunk(window, dt, n_fluid)
     return RunPlan(lay, c, dt, limit, split_step, window, chunk, viscous_time,
-                   damping_rate if ts["dt"] is None else None)
+                   damping_rate if ts["dt"] is None else None, choose_solver(cfg, lay))
+
+
+def choose_solver(cfg: dict, lay: Layout) -> str:
+    """run.solver: steady solves the creeping mode's equations linearised about rest
+    (porosph.solvers.steady); auto marches (docs/steady_solver.md has the measurements
+    behind it)."""
+    run = cfg["run"]
+    if run["solver"] != "steady":
+        return "march"
+    if lay.mode != "creeping":
+        raise ConfigError(f"run.solver: steady solves the creeping mode; this case runs "
+                          f"mode {lay.mode!r}" + (" (chosen by run.mode: auto from the "
+                                                  "Reynolds number)" if run["mode"] == "auto"
+                                                  else "") + "; use run.solver: march")
+    if run["stop"] != "steady":
+        raise ConfigError(f"run.solver: steady finds the steady state; run.stop: "
+                          f"{run['stop']!r} needs run.solver: march")
+    if run["precision"] != "float64":
+        raise ConfigError("run.solver: steady needs run.precision: float64 (its Krylov "
+                          "products are differences of rate evaluations)")
+    return "steady"
 
 
 def default_chunk(window: float, dt: float, n_fluid: int) -> int:

@@ -53,6 +53,7 @@ class Result:
     superficial_velocity_vector: list | None = None   # m/s, per physical axis
     connected_porosity: float | None = None           # pore space that carries flow (images)
     tensor: dict | None = None           # porosph.tensor.tensor_summary
+    steady: dict | None = None           # the steady solver's record (run.solver: steady)
 
     @property
     def permeability_mD(self):
@@ -75,6 +76,7 @@ class Result:
             **(self.tensor or {"permeability_tensor": None}),
             "permeability_marched": self.permeability_marched,
             "extrapolation": self.extrapolation,
+            "steady_solver": self.steady,
             "mode": self.mode,
             "step_scheme": self.step_scheme,
             "warnings": self.warnings,
@@ -179,7 +181,13 @@ def flow_warnings(res: Result, plan, engine, fluid, run: dict) -> list:
                 f"run.eulerian_cell_reynolds = {run['eulerian_cell_reynolds']}: central "
                 "SPH advection on fixed particles may oscillate; refine or run with "
                 "run.mode: dynamic.")
-    if not res.converged:
+    if not res.converged and res.steady is not None:
+        out.append(
+            f"the steady solver stopped at run.steady_max_iterations = "
+            f"{run['steady_max_iterations']} before its criterion was met (error estimate "
+            f"{res.steady['error_estimate']} against run.tolerance {run['tolerance']}): the "
+            "permeability is not the steady one; raise run.steady_max_iterations")
+    elif not res.converged:
         last = res.history[-1].get("relative_change") if res.history else None
         out.append(
             f"stopped at step {res.steps} (run.max_steps {run['max_steps']}, run.max_time "

@@ -18,7 +18,8 @@ from porosph.config import config_of_objects, load_config
 from porosph.engine.prepare import prepare
 from porosph.fluid import Fluid
 from porosph.io.checkpoint import load_checkpoint, save_checkpoint
-from porosph.plan import FIXED_MODES, layout, make_plan, resolve_body_force
+from porosph.plan import (FIXED_MODES, layout, make_plan, resolve_body_force,
+                          scale_permeability)
 from porosph.plugins import get_manager
 from porosph.result import Result, build_result, flow_warnings
 from porosph.scene import Scene
@@ -139,9 +140,13 @@ class Simulation:
         calls, snaps = self._callbacks(out, log, progress is not False and not quiet)
         loop.pending_steps = snaps.schedule.steps
         stop = rcfg["stop"]
-        march(loop, advance, calls, rcfg["max_steps"],
-              end_time=rcfg["end_time"] if stop == "end_time" else float("inf"),
-              max_time=rcfg["max_time"])
+        steady = None
+        if plan.solver == "steady":
+            steady = self._solve_steady(loop, log)
+        else:
+            march(loop, advance, calls, rcfg["max_steps"],
+                  end_time=rcfg["end_time"] if stop == "end_time" else float("inf"),
+                  max_time=rcfg["max_time"])
         if stop == "steps":
             loop.converged = loop.step >= rcfg["max_steps"]
         timings = {**eng.timings, "compile_or_cache_load_s": compile_s,
@@ -151,6 +156,9 @@ class Simulation:
         res = build_result(eng, plan, loop, self.fluid, self.scene.geometry, cfg,
                            self.particles.n_solid_total, time.perf_counter() - wall0, timings)
         res.snapshots = snaps.taken
+        if steady is not None:
+            res.steady = steady.describe()
+            res.steps = 0
         res.warnings.extend(flow_warnings(res, plan, eng, self.fluid, rcfg))
         for w in res.warnings:
             log(f"porosph: warning: {w}")
@@ -161,6 +169,28 @@ class Simulation:
                 ckpt.unlink()
         self.state = eng.S
         return res
+
+    def _solve_steady(self, loop, log):
+        """run.solver: steady (porosph.solvers.steady) in place of the march: the solution is
+        left in the engine's state, its k checks become the history."""
+        from porosph.solvers.steady import SteadySolver
+        rcfg, eng = self.config["run"], self.engine
+        t0 = time.perf_counter()
+        rep = SteadySolver(eng, self.plan, self.fluid, self.scene.geometry,
+                           scale_permeability(self.scene.geometry),
+                           tolerance=rcfg["tolerance"],
+                           max_iterations=rcfg["steady_max_iterations"],
+                           check_every=rcfg["steady_check_every"], log=log).solve()
+        mu, rho0, F = self.fluid.dynamic_viscosity, self.fluid.density, self.fluid.force_magnitude
+        loop.history = [{"step": h["iteration"], "time": 0.0, "U": h["k"] * rho0 * F / mu,
+                         "relative_change": h["relative_change"]} for h in rep.history]
+        loop.converged = rep.converged
+        loop.stepping_s = time.perf_counter() - t0
+        if not rep.converged:
+            log(f"porosph: warning: the steady solver stopped at run.steady_max_iterations = "
+                f"{rcfg['steady_max_iterations']} before its criterion (error estimate "
+                f"{rep.error_estimate} against run.tolerance {rcfg['tolerance']})")
+        return rep
 
     def _callbacks(self, out, log, progress):
         """The scheduled callbacks of the march, in the order they run."""
@@ -201,7 +231,7 @@ class Simulation:
                 f"{p.n_solid_total - self.engine.n_solid}) kernel={self.kernel.name} "
                 f"h/dx={cfg['kernel']['h_over_dx']} boundary={self.boundary.name} "
                 f"eos={self.eos.name} dt={plan.dt:.4g}s ({plan.dt_limited_by}) "
-                f"c={plan.sound_speed:.4g}m/s mode={plan.mode}"
+                f"c={plan.sound_speed:.4g}m/s mode={plan.mode} solver={plan.solver}"
                 f"{' (split step)' if plan.split_step else ''} threads={threads}")
 
     # ---------------------------------------------------------------------------------

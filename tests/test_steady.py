@@ -1,0 +1,81 @@
+"""The steady solver (run.solver: steady) solves the equations the creeping mode marches: its k
+equals the marched steady k, it says when it stops short, and it refuses what it cannot solve."""
+from __future__ import annotations
+
+import pytest
+
+from porosph.schema import ConfigError
+
+
+def _plates(n=12, **run):
+    return {"dimension": 2, "geometry": {"type": "plates", "gap": 1e-3}, "resolution": n,
+            "fluid": {"density": 1000.0, "dynamic_viscosity": 1e-3, "body_force": [2e-4, 0.0]},
+            "kernel": "wendland_c2", "boundary": "mirror", "run": run}
+
+
+def _cylinders(n=16, **run):
+    return {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.2,
+                                         "cell_size": 1e-3},
+            "resolution": n, "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01},
+            "kernel": "wendland_c2", "boundary": "mirror", "run": run}
+
+
+def _run(cfg):
+    import porosph as pph
+    return pph.Simulation.from_config(cfg).run(quiet=True)
+
+
+def test_plates_steady_equals_marched():
+    march = _run(_plates(solver="march", tolerance=1e-9))
+    steady = _run(_plates(solver="steady", tolerance=1e-9))
+    assert march.converged and steady.converged
+    assert steady.permeability == pytest.approx(march.permeability, rel=1e-6)
+    assert steady.steady["iterations"] < 20          # a channel: a few Krylov steps
+    # and both are the plane Poiseuille value to the discretisation error
+    assert steady.permeability == pytest.approx((1e-3) ** 2 / 12, rel=0.05)
+
+
+def test_cylinders_steady_equals_marched():
+    """Square array, solid fraction 0.2, 16 across: the march to 1e-8 against the steady
+    solver to 1e-8 (measured 1.9e-5 apart at 20 across)."""
+    march = _run(_cylinders(solver="march", tolerance=1e-8, max_steps=400_000))
+    steady = _run(_cylinders(solver="steady", tolerance=1e-8, steady_max_iterations=1500))
+    assert march.converged and steady.converged
+    assert steady.permeability == pytest.approx(march.permeability, rel=1e-4)
+
+
+def test_steady_record_and_stop_short(tmp_path):
+    import json
+
+    import porosph as pph
+    sim = pph.Simulation.from_config(_cylinders(solver="steady", tolerance=1e-9,
+                                                steady_max_iterations=12))
+    res = sim.run(out_dir=tmp_path, quiet=True)
+    assert not res.converged
+    assert any("steady_max_iterations" in w for w in res.warnings)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    rec = summary["steady_solver"]
+    assert rec["iterations"] == 12 and rec["converged"] is False
+    assert summary["plan"]["solver"] == "steady"
+    assert rec["momentum_residual"] > 0 and rec["stored_bytes_per_particle"] > 0
+
+
+@pytest.mark.parametrize("run,match", [
+    ({"solver": "steady", "mode": "dynamic"}, "creeping mode"),
+    ({"solver": "steady", "stop": "end_time", "end_time": 1.0}, "run.stop"),
+    ({"solver": "steady", "precision": "float32"}, "float64"),
+])
+def test_steady_refuses(run, match):
+    import porosph as pph
+    cfg = _cylinders(**run)
+    if run.get("mode") == "dynamic":
+        cfg["boundary"] = "morris"
+    with pytest.raises(ConfigError, match=match):
+        pph.Simulation.from_config(cfg).prepare()
+
+
+def test_auto_marches():
+    import porosph as pph
+    sim = pph.Simulation.from_config(_plates())
+    sim.prepare()
+    assert sim.plan.solver == "march"
