@@ -41,9 +41,9 @@ no component along it). The collocated lattice's high-wavenumber pressure modes,
 SPH gradient hardly sees, are near-null: on the SC cell at 12^3, 537 of the 1,368 density
 modes have singular values below 1e-5 of the largest, and together they carry 5.0e-4 of the
 superficial velocity (benchmarks/steady_modes.py). Both the march and this solver resolve
-them slowly (the march at
-tolerance 1e-5 stops 5e-4 below the steady state); the solver's stop criterion therefore
-estimates the remaining error from the decay of the k changes (docs/steady_solver.md).
+them slowly (the march at tolerance 1e-5 stops 5e-4 below the steady state); the solver
+checks k every few iterations and estimates the remaining change from the decay of its
+changes (docs/steady_solver.md).
 """
 from __future__ import annotations
 
