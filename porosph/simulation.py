@@ -130,7 +130,7 @@ class Simulation:
                                            if isinstance(start_from, Result) else str(start_from)))
         tc = time.perf_counter()
         eng.module.build_cells(eng.S, eng.P)
-        advance = eng.chunk_function()
+        advance = eng.chunk_function() if plan.solver == "march" else None
         if loop.step == 0:
             eng.module.interact(eng.S, eng.P)
         compile_s = time.perf_counter() - tc
@@ -158,7 +158,6 @@ class Simulation:
         res.snapshots = snaps.taken
         if steady is not None:
             res.steady = steady.describe()
-            res.steps = 0
         res.warnings.extend(flow_warnings(res, plan, eng, self.fluid, rcfg))
         for w in res.warnings:
             log(f"porosph: warning: {w}")

@@ -94,7 +94,6 @@ def _stencil_pairs(site, n, fsite, off, per, rows, cols, kks):
 
 
 def _pairs(eng, off):
-    import scipy.sparse  # noqa: F401  (kept local: the march does not need scipy.sparse)
     nf = eng.n_fluid
     size = nf * off.shape[0]
     rows = np.zeros(size, np.int64)
@@ -230,11 +229,6 @@ class SteadyReport:
                 "continuity_residual_definition": "rms of (drho/dt) dx / (rho0 U_scale)",
                 "stored_bytes_per_particle": self.stored_bytes_per_particle,
                 "timings": self.timings}
-
-
-def steady_options(run: dict) -> dict:
-    return {"tolerance": run["tolerance"], "max_iterations": run["steady_max_iterations"],
-            "check_every": run["steady_check_every"]}
 
 
 class SteadySolver:
