@@ -367,9 +367,7 @@ class SteadySolver:
         rep.continuity_residual = float(np.sqrt(np.mean(lin[nf * D:]**2)))
         dv, dr = self._unpack(x)
         v, rho = dv.copy(), r0 + dr
-        self._rates(v, rho)
-        eng.S.v[:] = v
-        eng.S.rho[:] = rho
+        self._rates(v, rho)          # leaves v, rho and their rates in the engine's state
         return rep
 
 
