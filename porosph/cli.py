@@ -23,6 +23,8 @@ def cmd_run(a):
     from porosph.tensor import solve
     cfg_path = Path(a.config)
     out = Path(a.out) if a.out else Path("runs") / cfg_path.stem
+    if a.dry_run:
+        return _dry_run(cfg_path, _parse_set(a.set))
     res = solve(cfg_path, out_dir=out, overrides=_parse_set(a.set), resume=a.resume,
                 quiet=a.quiet)
     s = res.summary()
@@ -43,6 +45,28 @@ def cmd_run(a):
         else:
             from porosph.viz import plot_profile
             print(f"wrote {plot_profile(out)}")
+    return 0
+
+
+def _dry_run(cfg_path, overrides):
+    """porosph run --dry-run: the components, the mode and the resources, nothing allocated."""
+    from porosph.config import load_config
+    from porosph.simulation import Simulation
+    cfg = load_config(cfg_path, overrides)
+    sim = Simulation.from_config(cfg, dry_run=True)
+    c, lay, est = sim.config, sim.layout, sim.estimate
+    print(f"porosph: {cfg_path}: {c['geometry']['type']} dim={c['dimension']} "
+          f"dx={lay.dx:.4g} m mode={lay.mode} kernel={c['kernel']['type']} "
+          f"h/dx={c['kernel']['h_over_dx']} boundary={c['boundary']['type']} "
+          f"Re (a priori) {lay.reynolds_estimate:.3g}")
+    for line in sim.default_lines():
+        print(line)
+    if est is not None:
+        for line in est.lines():
+            print(line)
+        n = len(c["run"]["directions"] or [None])
+        if n > 1:
+            print(f"porosph: resources: {n} solves (run.directions), one after the other")
     return 0
 
 
@@ -109,6 +133,9 @@ def main(argv=None):
                    help="override a config key, e.g. --set resolution=20")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.add_argument("--plot", action="store_true", help="plot the velocity profile (plates)")
+    r.add_argument("--dry-run", action="store_true",
+                   help="print the components, mode, particles, memory and time estimate; "
+                        "allocate and run nothing")
     r.set_defaults(fn=cmd_run)
     st = sub.add_parser("study", help="run a study: porosph study STUDY.yaml --out DIR")
     st.add_argument("study")

@@ -34,8 +34,14 @@ def case_schema() -> dict:
         "cull_solids": Field(bool, True, doc="skip solid particles farther than the kernel "
                              "support from the pore space (they never interact)"),
         "scheme": Field(str, "morris1997", doc="named recipe of default components"),
-        "kernel": Field((str, dict, type(None)), None, doc="kernel name or mapping"),
-        "boundary": Field((str, dict, type(None)), None, doc="boundary model name or mapping"),
+        "kernel": Field((str, dict, type(None)), None,
+                        doc="kernel name or mapping; null or auto: the scheme's measured "
+                            "choice for the mode that runs (morris1997: wendland_c2 with "
+                            "fixed particles, cubic_spline with moving ones; docs/choices.md)"),
+        "boundary": Field((str, dict, type(None)), None,
+                          doc="boundary model name or mapping; null or auto: the scheme's "
+                              "measured choice for the mode that runs (morris1997: mirror with "
+                              "fixed particles, morris with moving ones; docs/choices.md)"),
         "integrator": Field((str, dict, type(None)), None, doc="integrator name or mapping"),
         "eos": Field((str, dict, type(None)), None, doc="equation of state name or mapping"),
         "viscous_eta": Field(float, 1.0e-4, check=lambda v: 0 < v < 1, allowed="in (0, 1)",
@@ -282,6 +288,13 @@ def resolve_component(pm, category, spec, src, scheme=None):
                   + ", ".join(pm.names(category)))
         name = spec["type"]
         opts = {k: v for k, v in spec.items() if k != "type"}
+    if name == "auto" and scheme is not None and category in scheme.mode_defaults:
+        # chosen for the mode that runs (porosph.plan.choose_components), which needs the scene
+        if opts:
+            _fail(src, key, spec, f"'auto' takes no options (it picks the {category} for the "
+                  "mode that runs); name the component to set options, e.g. {type: "
+                  f"{scheme.mode_defaults[category]['fixed']}, ...}}")
+        return {"type": "auto"}
     comp = pm.lookup(category, name, src=src, key=f"{key}" if isinstance(spec, str)
                      else f"{key}.type")
     schema = dict(comp.params)

@@ -128,6 +128,48 @@ def layout(cfg: dict, scene, fluid, kernel, boundary, n_solid_total: int) -> Lay
     return Layout(scene.dim, dx, h, kernel.support * h, mode, re, cell_re, vscale)
 
 
+AUTO_CATEGORIES = ("kernel", "boundary")
+
+
+def choose_components(cfg: dict, scene, fluid, pm, particles_for):
+    """Components named ``auto`` (or not named): the scheme's measured choice for the mode
+    that runs (``Scheme.mode_defaults``; morris1997: mirror walls and wendland_c2 with fixed
+    particles, morris walls and cubic_spline with moving ones, docs/choices.md).
+
+    The mode depends on the kernel (the cell Reynolds number U h / nu), so the fixed-particle
+    choice is tried first and kept when the mode it gives is creeping or eulerian; else the
+    moving-particle choice decides (a larger h can only raise the cell Reynolds number, so it
+    stays dynamic). Components the config names always win. ``particles_for(cfg, kernel,
+    boundary, support)`` builds the scene's particles for a candidate (or refuses it).
+
+    Returns (config with every component concrete, particles, layout, defaults record:
+    category -> {"type", "reason"}, empty when nothing was ``auto``)."""
+    from porosph.config import resolve_component
+    auto = [c for c in AUTO_CATEGORIES if cfg[c]["type"] == "auto"]
+    families = ("fixed", "dynamic") if auto else (None,)
+    scheme = pm.lookup("scheme", cfg["scheme"])
+    for family in families:
+        cand = dict(cfg)
+        for c in auto:
+            cand[c] = resolve_component(pm, c, scheme.mode_defaults[c][family], None, scheme)
+        kernel = pm.lookup("kernel", cand["kernel"]["type"])
+        boundary = pm.lookup("boundary", cand["boundary"]["type"])
+        particles = particles_for(cand, kernel, boundary,
+                                  kernel.support * cand["kernel"]["h_over_dx"] * scene.dx)
+        try:
+            lay = layout(cand, scene, fluid, kernel, boundary, particles.n_solid_total)
+        except ConfigError:
+            if family != "fixed":
+                raise
+            continue                    # e.g. a named mirror wall at a Re that moves particles
+        if family == "fixed" and not lay.fixed:
+            continue
+        chosen = {c: {"type": cand[c]["type"], "reason": scheme.mode_reasons[family]}
+                  for c in auto}
+        return cand, particles, lay, chosen
+    raise AssertionError("unreachable: the moving-particle family always returns or raises")
+
+
 def choose_mode(cfg, re, cell_re, n_solid_total, boundary) -> str:
     """The cheapest mode that models the scene (docs/theory.md, "Modes"): creeping (Stokes,
     fixed particles) up to run.creeping_reynolds; eulerian (fixed particles with the

@@ -54,6 +54,9 @@ class Result:
     connected_porosity: float | None = None           # pore space that carries flow (images)
     tensor: dict | None = None           # porosph.tensor.tensor_summary
     steady: dict | None = None           # the steady solver's record (run.solver: steady)
+    # components the config left to `auto`: category -> {"type", "reason"} (plan.choose_components)
+    defaults: dict = field(default_factory=dict)
+    resources: dict | None = None        # porosph.resources.Estimate.describe (before the run)
 
     @property
     def permeability_mD(self):
@@ -92,6 +95,8 @@ class Result:
             "boundary": cfg["boundary"]["type"],
             "integrator": cfg["integrator"]["type"],
             "eos": cfg["eos"]["type"],
+            "defaults": self.defaults,
+            "resources": self.resources,
             "dt": self.dt,
             "dt_limited_by": self.dt_limited_by,
             "sound_speed": self.sound_speed,

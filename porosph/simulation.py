@@ -13,13 +13,17 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 
 from porosph.config import config_of_objects, load_config
 from porosph.engine.prepare import prepare
 from porosph.fluid import Fluid
 from porosph.io.checkpoint import load_checkpoint, save_checkpoint
-from porosph.plan import (FIXED_MODES, layout, make_plan, resolve_body_force,
-                          scale_permeability)
+from porosph import resources
+from porosph.plan import (FIXED_MODES, choose_components, layout, make_plan,
+                          resolve_body_force, scale_permeability)
+from porosph.schema import ConfigError
 from porosph.plugins import get_manager
 from porosph.result import Result, build_result, flow_warnings
 from porosph.scene import Scene
@@ -39,6 +43,20 @@ def _as_component(spec):
     return name
 
 
+def _peak_rss() -> int:
+    """Peak resident set of this process so far, bytes (Linux: ru_maxrss in KiB)."""
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(r if sys.platform == "darwin" else r * 1024)
+
+
+class _Unbuilt:
+    """Stands for the particles of a dry run (porosph run --dry-run): their count only."""
+
+    def __init__(self, n_solid_total):
+        self.n_solid_total = n_solid_total
+
+
 class Simulation:
     """A run of one case.
 
@@ -54,7 +72,8 @@ class Simulation:
     def __init__(self, scene: Scene, fluid: Fluid, kernel=None, boundary=None, eos=None,
                  integrator=None, scheme: str = "morris1997", run: dict | None = None,
                  time_step: dict | None = None, viscous_eta: float | None = None,
-                 output: dict | None = None, _config: dict | None = None):
+                 output: dict | None = None, _config: dict | None = None,
+                 _dry_run: bool = False):
         self.pm = get_manager()
         if _config is None:
             _config = config_of_objects(
@@ -62,23 +81,57 @@ class Simulation:
                 viscous_eta=viscous_eta, **{k: _as_component(v) for k, v in (
                     ("kernel", kernel), ("boundary", boundary), ("eos", eos),
                     ("integrator", integrator))})
-        self.config, self.scene = _config, scene
+        self.scene = scene
         self.fluid = resolve_body_force(_config, scene.geometry, fluid)
-        pm, cfg = self.pm, _config
+        self.estimate = None
+        built = {}
+
+        def particles_for(cand, kernel, boundary, support):
+            # the resources first: a case that cannot fit is refused before it allocates
+            est = self._estimate(cand, kernel, boundary, support)
+            if est is not None:
+                self.estimate = est
+                resources.require(est, cand)
+            if _dry_run:
+                return _Unbuilt(est.sites - est.n_fluid if est is not None else 1)
+            if support not in built:
+                built[support] = scene.particles(support, cull=_config["cull_solids"])
+            return built[support]
+
+        # components left to `auto`: the measured choice for the mode that runs
+        cfg, self.particles, self.layout, self.defaults = choose_components(
+            _config, scene, self.fluid, self.pm, particles_for)
+        if self.estimate is not None and self.estimate.mode != self.layout.mode:
+            self.estimate = self._estimate(cfg, None, None, self.layout.support, self.layout)
+        self.config = cfg
+        pm = self.pm
         self.kernel = pm.lookup("kernel", cfg["kernel"]["type"])
         self.eos = pm.lookup("eos", cfg["eos"]["type"])
         self.boundary = pm.lookup("boundary", cfg["boundary"]["type"])
         self.integrator = pm.lookup("integrator", cfg["integrator"]["type"])
-        h = cfg["kernel"]["h_over_dx"] * scene.dx
-        self.particles = scene.particles(self.kernel.support * h, cull=cfg["cull_solids"])
-        self.layout = layout(cfg, scene, self.fluid, self.kernel, self.boundary,
-                             self.particles.n_solid_total)
         self.engine = self.plan = self.state = None
 
     @classmethod
-    def from_config(cls, source, overrides: dict | None = None):
+    def from_config(cls, source, overrides: dict | None = None, dry_run: bool = False):
+        """The case of a config file or dict. ``dry_run``: choose the components and the mode
+        and estimate the resources (``sim.estimate``) without building particles; such a
+        Simulation cannot run."""
         cfg = load_config(source, overrides)
-        return cls(Scene.from_config(cfg), Fluid.from_config(cfg["fluid"]), _config=cfg)
+        return cls(Scene.from_config(cfg), Fluid.from_config(cfg["fluid"]), _config=cfg,
+                   _dry_run=dry_run)
+
+    def _estimate(self, cfg, kernel, boundary, support, lay=None):
+        """porosph.resources.estimate of a candidate, from its a-priori layout (None where
+        that layout is refused: the real one then says why)."""
+        scene = self.scene
+        if lay is None:
+            try:
+                dom = scene.domain(support)
+                open_box = scene.geometry.porosity >= 1 and bool(np.all(dom.periodic))
+                lay = layout(cfg, scene, self.fluid, kernel, boundary, 0 if open_box else 1)
+            except (ConfigError, NotImplementedError):
+                return None
+        return resources.estimate(cfg, scene, lay, self.fluid, support)
 
     @property
     def mode(self) -> str:
@@ -88,6 +141,9 @@ class Simulation:
     def prepare(self):
         """The prepared engine of this case (porosph.engine.prepare) with its run plan: the
         public seam for solvers, tests and benchmarks. Built once per Simulation."""
+        if isinstance(self.particles, _Unbuilt):
+            raise RuntimeError("a dry-run Simulation (from_config(..., dry_run=True)) has no "
+                               "particles and cannot run")
         if self.engine is None:
             cfg = self.config
             eng = prepare(self.scene, self.particles, self.kernel, self.eos, self.boundary,
@@ -135,6 +191,11 @@ class Simulation:
             eng.module.interact(eng.S, eng.P)
         compile_s = time.perf_counter() - tc
         log(self._header(numba.get_num_threads()))
+        for line in self.default_lines():
+            log(line)
+        if self.estimate is not None:
+            for line in self.estimate.lines():
+                log(line)
         self.pm.hook.porosph_run_start(simulation=self)
         loop.chunk_index = loop.step // plan.chunk_steps
         calls, snaps = self._callbacks(out, log, progress is not False and not quiet)
@@ -152,10 +213,12 @@ class Simulation:
         timings = {**eng.timings, "compile_or_cache_load_s": compile_s,
                    "stepping_s": loop.stepping_s, "threads": numba.get_num_threads(),
                    "particle_steps_per_s": loop.step * eng.n_fluid / max(loop.stepping_s, 1e-12)
-                   if loop.step else 0.0}
+                   if loop.step else 0.0, "peak_rss_bytes": _peak_rss()}
         res = build_result(eng, plan, loop, self.fluid, self.scene.geometry, cfg,
                            self.particles.n_solid_total, time.perf_counter() - wall0, timings)
         res.snapshots = snaps.taken
+        res.defaults = self.defaults
+        res.resources = self.estimate.describe() if self.estimate is not None else None
         if steady is not None:
             res.steady = steady.describe()
         res.warnings.extend(flow_warnings(res, plan, eng, self.fluid, rcfg))
@@ -213,6 +276,13 @@ class Simulation:
             calls.append(cb.Checkpoint(rcfg["checkpoint_seconds"], lambda loop: save_checkpoint(
                 out / "checkpoint.npz", eng.S, loop.t, loop.step, loop.history, self.config)))
         return calls, snaps
+
+    def default_lines(self) -> list[str]:
+        """What `auto` chose, one line per reason (the run header, --dry-run)."""
+        by_reason = {}
+        for cat, d in self.defaults.items():
+            by_reason.setdefault(d["reason"], []).append(f"{cat} {d['type']}")
+        return [f"porosph: auto: {' and '.join(v)}: {r}" for r, v in by_reason.items()]
 
     def _failure_writer(self, out):
         if out is None:

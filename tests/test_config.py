@@ -25,8 +25,11 @@ def cfg(**changes):
 
 def test_defaults_are_filled_and_components_resolved():
     c = load_config(BASE)
-    assert c["kernel"] == {"type": "cubic_spline", "h_over_dx": 2.0}
-    assert c["boundary"] == {"type": "morris", "cap": 6.0, "pressure": "extrapolated"}
+    # kernel and walls follow the mode that runs (porosph.plan.choose_components)
+    assert c["kernel"] == {"type": "auto"} and c["boundary"] == {"type": "auto"}
+    named = load_config(dict(BASE, kernel="cubic_spline", boundary="morris"))
+    assert named["kernel"] == {"type": "cubic_spline", "h_over_dx": 2.0}
+    assert named["boundary"] == {"type": "morris", "cap": 6.0, "pressure": "extrapolated"}
     assert c["eos"]["type"] == "linear"
     assert c["run"]["stop"] == "steady"
 

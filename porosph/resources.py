@@ -1,0 +1,222 @@
+"""What a case will cost, known before it allocates: lattice sites, particles, peak memory and
+the run time, and the refusal of a case that cannot fit in the memory this process may use.
+
+The estimate is a model fitted to measured whole runs (``benchmarks/resources.py``, data in
+``benchmarks/results/resources.json``, this machine class: x86_64, 2 cores): the peak resident
+set of a run is
+
+    bytes = base + per_site * sites + per_fluid * n_fluid
+
+with ``sites`` the lattice sites of the particle box (the particle build evaluates the
+geometry on all of them, and the distance field is tabulated at dx/2) and ``n_fluid`` the
+fluid particles (the engine's per-particle arrays, the stencil, the wall weights and, for the
+steady solver, its Krylov basis). The run time is the measured time per fluid particle-step of
+the mode times the expected steps: for a march to steady state the relaxation time of the
+slowest mode (docs/theory.md: the Brinkman time k / (nu phi) or the Darcy pressure diffusion
+time L^2 nu phi / (4 pi^2 k c^2), whichever is longer) times the number of e-foldings that
+the steady test needs (ln(window / (tau * tolerance))); for ``stop: steps`` and ``end_time``
+the steps asked for; for the steady solver its iteration bound. Measured against runs it is
+good to about a factor of 2 (``benchmarks/results/resources.json``, ``time_check``); it is an
+estimate for planning, and the memory refusal leaves a 10% margin.
+"""
+from __future__ import annotations
+
+import math
+import os
+import resource as _resource
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from porosph.schema import ConfigError
+
+# Fitted by benchmarks/resources.py (benchmarks/results/resources.json): (base, per_site,
+# per_fluid) bytes for (dimension, family); family: fixed (creeping, eulerian), dynamic,
+# steady (run.solver: steady, per 100 Krylov iterations beyond the march's arrays).
+MEMORY = {
+    (2, "fixed"): (190e6, 120.0, 600.0),
+    (2, "dynamic"): (190e6, 120.0, 600.0),
+    (3, "fixed"): (200e6, 150.0, 1500.0),
+    (3, "dynamic"): (200e6, 150.0, 1500.0),
+}
+STEADY_BYTES_PER_FLUID_ITERATION = 2 * 4 * 8.0     # two vectors of (dim + 1) float64 per iteration
+# seconds per fluid particle-step at 2 threads (benchmarks/resources.py; docs/benchmarks/engine.md)
+SPEED = {(2, "fixed"): 1.3e-7, (2, "dynamic"): 3.0e-7,
+         (3, "fixed"): 8.0e-7, (3, "dynamic"): 2.0e-6}
+MARGIN = 0.9          # refuse above 90% of the memory available
+
+
+@dataclass
+class Estimate:
+    """A case's resources, before anything is allocated."""
+    sites: int                  # lattice sites of the particle box
+    n_fluid: int                # fluid particles (estimated from the porosity)
+    n_solid_max: int            # solid sites (the simulated ones are those within the support)
+    mode: str
+    solver: str
+    bytes: float                # peak resident memory of the run, estimated
+    available_bytes: float | None   # what this process may use (None: unknown)
+    available_source: str
+    steps: float | None         # expected steps (march) or iterations bound (steady)
+    steps_basis: str
+    seconds: float | None       # expected wall time of the stepping
+    threads: int
+
+    @property
+    def fits(self) -> bool:
+        return self.available_bytes is None or self.bytes <= MARGIN * self.available_bytes
+
+    def describe(self) -> dict:
+        return {**asdict(self), "fits": self.fits,
+                "model": "benchmarks/resources.py (porosph.resources); time to a factor of "
+                         "about 2"}
+
+    def lines(self) -> list[str]:
+        avail = ("unknown" if self.available_bytes is None else
+                 f"{_gb(self.available_bytes)} available ({self.available_source})")
+        t = ("unknown" if self.seconds is None else
+             f"about {_duration(self.seconds)} ({self.steps_basis}; {self.threads} threads)")
+        return [f"porosph: resources: {self.sites:,} lattice sites, about {self.n_fluid:,} fluid "
+                f"particles, mode {self.mode}, solver {self.solver}",
+                f"porosph: resources: memory about {_gb(self.bytes)} of {avail}",
+                f"porosph: resources: run time {t}"]
+
+
+def _gb(b):
+    return f"{b / 2**30:.2f} GiB" if b >= 2**28 else f"{b / 2**20:.0f} MiB"
+
+
+def _duration(s):
+    if s < 120:
+        return f"{s:.0f} s"
+    if s < 7200:
+        return f"{s / 60:.0f} min"
+    return f"{s / 3600:.1f} h"
+
+
+def available_memory() -> tuple[float | None, str]:
+    """The memory this process may still take: the smallest of the kernel's MemAvailable (plus
+    what the process holds now), the address-space and data limits (ulimit -v, -d) and the
+    cgroup's memory.max less its current use."""
+    cands = []
+    try:
+        with open("/proc/meminfo") as fh:
+            info = {l.split(":")[0]: float(l.split()[1]) * 1024 for l in fh if ":" in l}
+        if "MemAvailable" in info:
+            cands.append((info["MemAvailable"] + _rss(), "MemAvailable"))
+    except OSError:
+        pass
+    for name, lim in (("ulimit -v", _resource.RLIMIT_AS), ("ulimit -d", _resource.RLIMIT_DATA)):
+        soft = _resource.getrlimit(lim)[0]
+        if soft not in (_resource.RLIM_INFINITY, -1) and soft > 0:
+            cands.append((float(soft), name))
+    for maxf, curf in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+                       ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+                        "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+        try:
+            mx = open(maxf).read().strip()
+            if mx != "max" and float(mx) < 2**60:
+                cur = float(open(curf).read().strip())
+                cands.append((float(mx) - cur + _rss(), "cgroup memory limit"))
+        except (OSError, ValueError):
+            pass
+    if not cands:
+        return None, "unknown"
+    return min(cands)
+
+
+def _rss() -> float:
+    try:
+        with open("/proc/self/statm") as fh:
+            return float(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError):
+        return 0.0
+
+
+def _family(mode):
+    return "fixed" if mode in ("creeping", "eulerian") else "dynamic"
+
+
+def memory_bytes(dim, mode, solver, sites, n_fluid, iterations=0) -> float:
+    base, per_site, per_fluid = MEMORY[(dim, _family(mode))]
+    b = base + per_site * sites + per_fluid * n_fluid
+    if solver == "steady":
+        b += STEADY_BYTES_PER_FLUID_ITERATION * iterations * n_fluid
+    return b
+
+
+def expected_steps(cfg, lay, geometry, fluid, dt, sound_speed, window, box_edges):
+    """Expected steps of a march and what they rest on (docs above)."""
+    run = cfg["run"]
+    if run["solver"] == "steady" and lay.mode == "creeping" and run["stop"] == "steady":
+        return float(run["steady_max_iterations"]), "at most run.steady_max_iterations"
+    if run["stop"] == "steps":
+        return float(run["max_steps"]), "run.max_steps"
+    if run["stop"] == "end_time":
+        return min(run["end_time"] / dt, run["max_steps"]), "run.end_time / dt"
+    k = geometry.permeability_estimate()
+    phi = float(geometry.porosity) if geometry.porosity else 1.0
+    if k is None:
+        return None, "no a-priori permeability"
+    k = float(k)
+    L = float(np.max(box_edges[:lay.dim]))
+    t_v = k / (fluid.nu * phi)
+    t_p = L**2 * fluid.nu * phi / (4 * math.pi**2 * k * sound_speed**2)
+    tau = max(t_v, t_p)
+    efold = max(math.log(max(window / (tau * run["tolerance"]), math.e)), 1.0)
+    steps = max(tau * efold, 2 * window) / dt
+    return min(steps, run["max_steps"]), "a-priori relaxation time of the slowest mode"
+
+
+def estimate(cfg, scene, lay, fluid, support) -> Estimate:
+    """The resources of a case from its layout, without building particles."""
+    from porosph.plan import make_plan
+    import numba
+    dom = scene.domain(support)
+    n = np.rint(dom.L / scene.dx).astype(np.int64)
+    sites = int(np.prod(n))
+    cell = max(int(np.prod(np.rint((dom.cell_hi - dom.cell_lo)[:scene.dim] / scene.dx))), 1)
+    try:
+        phi = float(scene.geometry.porosity)
+    except (NotImplementedError, AttributeError):
+        phi = 1.0
+    phi_flow = getattr(scene.geometry, "connected_porosity", None) or phi
+    n_fluid = int(round(min(phi_flow, 1.0) * cell))
+    plan = make_plan(lay, cfg, scene, fluid, max(n_fluid, 1), dom.L, None)
+    solver = plan.solver
+    steps, basis = expected_steps(cfg, lay, scene.geometry, fluid, plan.dt, plan.sound_speed,
+                                  plan.window, dom.L)
+    threads = cfg["run"]["threads"] or numba.config.NUMBA_NUM_THREADS
+    iters = cfg["run"]["steady_max_iterations"] if solver == "steady" else 0
+    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, iters)
+    per = SPEED[(scene.dim, _family(lay.mode))] * 2.0 / max(min(threads, 2), 1)
+    if solver == "steady":
+        per *= 2.5              # two rate evaluations and the preconditioner per iteration
+    seconds = None if steps is None else per * steps * n_fluid
+    avail, source = available_memory()
+    return Estimate(sites, n_fluid, sites - n_fluid, lay.mode, solver, b, avail, source,
+                    steps, basis, seconds, threads)
+
+
+def require(est: Estimate, cfg, src=None):
+    """Refuse, before anything is allocated, a case that cannot fit in the memory available;
+    the message names the largest resolution that fits."""
+    if est.fits:
+        return
+    where = f"{src}: " if src else ""
+    base = MEMORY[(cfg["dimension"], _family(est.mode))][0]
+    room = max(MARGIN * est.available_bytes - base, 0.0)
+    scale = (room / max(est.bytes - base, 1.0)) ** (1.0 / max(cfg["dimension"], 1))
+    if cfg["geometry"]["type"] == "ct":
+        hint = ("crop the image (geometry.crop) or raise geometry.voxels_per_particle "
+                f"(about {math.ceil(1 / max(scale, 1e-9))} would fit)")
+    else:
+        fit = int(cfg["resolution"] * scale)
+        hint = (f"the largest resolution that fits is about {fit}" if fit >= 4 else
+                "not even the coarsest resolution (4) fits: the interpreter and the compiled "
+                "engine alone need about " + _gb(base))
+    raise ConfigError(
+        f"{where}resolution = {cfg['resolution']}: the case needs about {_gb(est.bytes)} "
+        f"({est.sites:,} lattice sites, about {est.n_fluid:,} fluid particles, mode "
+        f"{est.mode}) and this process may use {_gb(est.available_bytes)} "
+        f"({est.available_source}); {hint}")
