@@ -122,6 +122,7 @@ def cmd_bench(a):
 
 def main(argv=None):
     from porosph.config import ConfigError
+    from porosph.io import OutputError
     from porosph.simulation import SimulationUnstable
     ap = argparse.ArgumentParser(prog="porosph", description="pore-scale SPH permeability")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -170,6 +171,9 @@ def main(argv=None):
     except SimulationUnstable as e:
         print(f"porosph: {e}", file=sys.stderr)
         return 3
+    except OutputError as e:
+        print(f"porosph: output error: {e}", file=sys.stderr)
+        return 4
 
 
 if __name__ == "__main__":

@@ -25,8 +25,11 @@ def _finish(fig, ax, out, spec, default, legend=True):
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     p = out / spec.get("file", default)
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+    from porosph.io import atomic_savefig
+    try:
+        atomic_savefig(fig, p, dpi=130)
+    finally:
+        plt.close(fig)
     return p
 
 
@@ -71,7 +74,8 @@ def summary_markdown(study, rows, out):
     total = sum(_f(r["wall_seconds"]) for r in rows)
     lines += ["", f"{len(rows)} cases, {total:.0f} s of case wall time in all."]
     p = out / "results.md"
-    p.write_text("\n".join(lines) + "\n")
+    from porosph.io import atomic_write_text
+    atomic_write_text(p, "\n".join(lines) + "\n")
     return p
 
 

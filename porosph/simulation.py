@@ -155,16 +155,30 @@ class Simulation:
         return self.engine
 
     def run(self, out_dir=None, resume: bool = False, progress: bool | None = None,
-            quiet: bool = False, start_from=None) -> Result:
+            quiet: bool = False, start_from=None, lock_wait: float = 0.0) -> Result:
         """Run to the configured stop (steady state, end time or step count).
 
         ``start_from``: a Result (or a run directory; default run.start_from) of the same
-        geometry, usually at a coarser resolution, to start from instead of rest."""
+        geometry, usually at a coarser resolution, to start from instead of rest.
+        ``out_dir`` is held (porosph.io.folder_lock) while the run writes there: a second run
+        on the same folder waits ``lock_wait`` seconds for it, then is refused; every file is
+        written atomically, and the temporaries of a killed run are removed."""
+        if out_dir is None:
+            return self._run(None, resume, progress, quiet, start_from)
+        from porosph.io import OutputError, folder_lock, remove_stale_temporaries
+        out = Path(out_dir)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(f"cannot create the output folder {out}: {e.strerror or e}") \
+                from None
+        with folder_lock(out, "run", lock_wait):
+            remove_stale_temporaries(out)
+            return self._run(out, resume, progress, quiet, start_from)
+
+    def _run(self, out, resume, progress, quiet, start_from) -> Result:
         import numba
         cfg, rcfg = self.config, self.config["run"]
-        out = Path(out_dir) if out_dir is not None else None
-        if out is not None:
-            out.mkdir(parents=True, exist_ok=True)
         if rcfg["threads"]:
             numba.set_num_threads(min(rcfg["threads"], numba.config.NUMBA_NUM_THREADS))
         log = (lambda *a: None) if quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))

@@ -147,8 +147,20 @@ class Study:
 
     # --------------------------------------------------------------------------------
     def run(self, out_dir, workers=None, resume=True, quiet=False):
+        """Run the cases not yet in DIR/results.csv. DIR is held while the study runs
+        (porosph.io.folder_lock): a second study on it is refused, not interleaved."""
+        from porosph.io import OutputError, folder_lock, remove_stale_temporaries
         out = Path(out_dir)
-        (out / "cases").mkdir(parents=True, exist_ok=True)
+        try:
+            (out / "cases").mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(f"cannot create the study folder {out}: {e.strerror or e}") \
+                from None
+        with folder_lock(out, "study"):
+            remove_stale_temporaries(out)
+            return self._run(out, workers, resume, quiet)
+
+    def _run(self, out, workers, resume, quiet):
         table = out / "results.csv"
         done = {r["case"]: r for r in read_results(table)} if resume else {}
         todo = [c for c in self.cases if done.get(c.name, {}).get("config_hash") != c.hash]
@@ -268,8 +280,32 @@ def run_case(config, out_dir, threads):
     cfg = copy.deepcopy(config)
     cfg["run"]["threads"] = threads
     from porosph.tensor import solve
-    res = solve(cfg, out_dir=out_dir, resume=True, quiet=True)
+    # a worker of a killed driver exits within a second (_worker_init); wait for it
+    res = solve(cfg, out_dir=out_dir, resume=True, quiet=True, lock_wait=60.0)
     return json.loads(json.dumps(res.summary()))
+
+
+def _worker_init(driver_pid):
+    """Local workers end with their driver, however it ends (SIGKILL included): the kernel
+    kills the worker when its parent dies (Linux prctl PR_SET_PDEATHSIG), and a watchdog
+    thread exits the worker once its parent is no longer the driver (other systems)."""
+    import signal
+    import threading
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)          # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != driver_pid:
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != driver_pid:
+                os._exit(1)
+    threading.Thread(target=watch, daemon=True, name="porosph-driver-watch").start()
 
 
 class LocalRunner:
@@ -279,7 +315,8 @@ class LocalRunner:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
         self.threads = threads
-        self.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+        self.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
+                                        initializer=_worker_init, initargs=(os.getpid(),))
 
     def map(self, cases, out):
         from concurrent.futures import as_completed

@@ -21,7 +21,8 @@ from porosph.result import Result, tensor_summary
 AXES = "xyz"
 
 
-def solve(config, out_dir=None, overrides=None, resume=False, quiet=False) -> Result:
+def solve(config, out_dir=None, overrides=None, resume=False, quiet=False,
+          lock_wait: float = 0.0) -> Result:
     """Run a case (a path or a dict): one solve, or with ``run.directions`` one per axis and
     the tensor. Returns the Result (for a tensor: that of the first direction, carrying
     ``tensor``)."""
@@ -29,7 +30,8 @@ def solve(config, out_dir=None, overrides=None, resume=False, quiet=False) -> Re
     cfg = load_config(config, overrides)
     dirs = cfg["run"]["directions"]
     if not dirs:
-        return Simulation.from_config(cfg).run(out_dir=out_dir, resume=resume, quiet=quiet)
+        return Simulation.from_config(cfg).run(out_dir=out_dir, resume=resume, quiet=quiet,
+                                               lock_wait=lock_wait)
     dim = cfg["dimension"]
     axes = [AXES.index(a) for a in dirs]
     if any(a >= dim for a in axes):
@@ -53,7 +55,7 @@ def solve(config, out_dir=None, overrides=None, resume=False, quiet=False) -> Re
             columns[a] = np.zeros(dim)
             closed[AXES[a]] = str(e)
             continue
-        res = sim.run(out_dir=out, resume=resume, quiet=quiet)
+        res = sim.run(out_dir=out, resume=resume, quiet=quiet, lock_wait=lock_wait)
         results[a] = res
         f = float(np.linalg.norm(res.config["fluid"]["body_force"]))
         mu, rho0 = res.config["fluid"]["dynamic_viscosity"], res.config["fluid"]["density"]

@@ -34,6 +34,9 @@ def plot_profile(out_dir) -> Path:
     ax2.axvline(0, color="0.7", lw=0.8)
     fig.tight_layout()
     path = out / "profile.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    from porosph.io import atomic_savefig
+    try:
+        atomic_savefig(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
     return path

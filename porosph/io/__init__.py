@@ -3,31 +3,145 @@ from __future__ import annotations
 
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:                       # pragma: no cover (not POSIX)
+    fcntl = None
 
 import numpy as np
 
 
-def _tmp_near(path: Path):
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    return Path(tmp)
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+class OutputError(RuntimeError):
+    """An output could not be written (full disk, read-only folder, a folder in use); what
+    was written before is kept."""
+
+
+def _describe(e: OSError) -> str:
+    import errno
+    name = errno.errorcode.get(e.errno, "") if e.errno else ""
+    return f"{e.strerror or e}" + (f" ({name})" if name else "")
+
+
+@contextmanager
+def atomic_path(path, suffix=""):
+    """Write a whole file or nothing: the body writes the yielded temporary path (in the same
+    folder, hidden, ``.tmp``), which is then flushed to disk (fsync), renamed over ``path``
+    and the folder entry synced; on any error the temporary file is removed, ``path`` keeps
+    its previous content and an OSError becomes one OutputError naming the file."""
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp",
+                                   dir=path.parent)
+        os.fchmod(fd, 0o666 & ~_UMASK)          # as open() would create it, not 0600
+        os.close(fd)
+    except OSError as e:
+        raise OutputError(f"cannot write {path}: {_describe(e)}; files written before are "
+                          "kept") from None
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"cannot write {path}: {_describe(e)}; its previous content and "
+                          "the files written before are kept") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _fsync_dir(folder):
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def atomic_write_text(path, text: str):
-    """Write a whole file or nothing: temporary file in the same folder, then rename."""
-    path = Path(path)
-    tmp = _tmp_near(path)
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    """Write a whole text file or nothing (atomic_path)."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
 
 
 def atomic_save_npz(path, **arrays):
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+
+def atomic_savefig(fig, path, **kw):
+    """matplotlib's savefig, atomically (atomic_path); the format from path's suffix."""
     path = Path(path)
-    tmp = _tmp_near(path)
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-    os.replace(tmp, path)
+    with atomic_path(path, suffix=path.suffix) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **kw)
+
+
+def remove_stale_temporaries(folder):
+    """Remove the temporary files of writes that a kill interrupted (``.NAME.*.tmp``); call
+    only while holding the folder's lock."""
+    for f in Path(folder).glob(".*.tmp"):
+        try:
+            f.unlink()
+        except OSError:
+            pass
+
+
+@contextmanager
+def folder_lock(folder, what: str, wait_seconds: float = 0.0):
+    """Hold ``folder/.porosph.lock`` (an advisory flock, released by the kernel when the
+    process dies, even by SIGKILL) while the body runs. A folder already held by another
+    process is waited for up to ``wait_seconds``, then refused with one OutputError naming
+    the holder's pid."""
+    import time
+    folder = Path(folder)
+    try:
+        fh = open(folder / ".porosph.lock", "a+")
+    except OSError as e:
+        raise OutputError(f"cannot write in {folder}: {_describe(e)}") from None
+    try:
+        if fcntl is not None:
+            t0 = time.monotonic()
+            while True:
+                try:
+                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() - t0 >= wait_seconds:
+                        fh.seek(0)
+                        holder = fh.read().strip() or "unknown"
+                        raise OutputError(
+                            f"{folder} is in use by another porosph {what} ({holder}); wait "
+                            "for it to finish or choose another output folder") from None
+                    time.sleep(0.2)
+        try:
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"pid {os.getpid()}")
+            fh.flush()
+        except OSError:
+            pass
+        yield
+    finally:
+        fh.close()              # releases the lock
 
 
 def write_particles_vtu(path, xf, vf, rhof, pf, xs, rho0, ps, flag=None):
@@ -52,6 +166,5 @@ def write_particles_vtu(path, xf, vf, rhof, pf, xs, rho0, ps, flag=None):
         data["flag"] = np.concatenate([np.asarray(flag, np.int32), np.zeros(ns, np.int32)])
     cells = [("vertex", np.arange(nf + ns, dtype=np.int64).reshape(-1, 1))]
     mesh = meshio.Mesh(pts, cells, point_data=data)
-    tmp = _tmp_near(path).with_suffix(".vtu")
-    meshio.write(tmp, mesh, file_format="vtu")
-    os.replace(tmp, path)
+    with atomic_path(path, suffix=".vtu") as tmp:
+        meshio.write(tmp, mesh, file_format="vtu")
