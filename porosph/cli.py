@@ -1,4 +1,4 @@
-"""Command line: ``porosph run | plugins | cache | bench``."""
+"""Command line: ``porosph run | study | render | plugins | cache | schema | bench``."""
 from __future__ import annotations
 
 import argparse
@@ -40,11 +40,24 @@ def cmd_run(a):
           f"converged {s['converged']}")
     print(f"wrote {out / 'summary.json'}, {out / 'final.vtu'}")
     if a.plot:
-        if not (out / "profile.csv").exists():
-            print("porosph: --plot: this geometry writes no velocity profile", file=sys.stderr)
-        else:
+        if (out / "profile.csv").exists():
             from porosph.viz import plot_profile
             print(f"wrote {plot_profile(out)}")
+        from porosph.render import RenderError, render
+        try:
+            print(f"wrote {render(out)}")
+        except RenderError as e:
+            print(f"porosph: --plot: {e}", file=sys.stderr)
+    return 0
+
+
+def cmd_render(a):
+    from porosph.render import RenderError, render
+    try:
+        print(f"wrote {render(a.dir, a.out)}")
+    except RenderError as e:
+        print(f"porosph: render: {e}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -133,7 +146,9 @@ def main(argv=None):
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a config key, e.g. --set resolution=20")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
-    r.add_argument("--plot", action="store_true", help="plot the velocity profile (plates)")
+    r.add_argument("--plot", action="store_true",
+                   help="write DIR/render.png (porosph render) and, for plates, the velocity "
+                        "profile against the series solution")
     r.add_argument("--dry-run", action="store_true",
                    help="print the components, mode, particles, memory and time estimate; "
                         "allocate and run nothing")
@@ -147,6 +162,11 @@ def main(argv=None):
     st.add_argument("--fresh", action="store_true", help="recompute every case")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(fn=cmd_study)
+    rd = sub.add_parser("render", help="PNG of the velocity magnitude in the pore space of a "
+                                       "finished run: porosph render DIR")
+    rd.add_argument("dir", help="a run's output folder (final.vtu, summary.json)")
+    rd.add_argument("--out", help="the PNG (default DIR/render.png)")
+    rd.set_defaults(fn=cmd_render)
     p = sub.add_parser("plugins", help="list registered components by category")
     p.add_argument("--json", action="store_true")
     p.set_defaults(fn=cmd_plugins)
