@@ -11,7 +11,7 @@ from pathlib import Path
 
 from porosph.plugins import CATEGORIES, get_manager
 from porosph.schema import (_REQUIRED, ConfigError, Field, _fail, _tname,  # noqa: F401
-                            positive, validate_mapping)
+                            in_range, positive, short_repr, validate_mapping)
 
 
 # --------------------------------------------------------------------------------------------
@@ -27,7 +27,8 @@ def case_schema() -> dict:
     return {
         "dimension": Field(int, 2, choices=(2, 3), doc="spatial dimension"),
         "geometry": Field(dict, doc="geometry source: mapping with 'type' and its options"),
-        "resolution": Field((int, type(None)), None, check=lambda v: v >= 4, allowed=">= 4",
+        "resolution": Field((int, type(None)), None, check=lambda v: 4 <= v <= 100_000,
+                            allowed="in [4, 100000]",
                             doc="particles across the geometry's reference length (required, "
                                 "except for a geometry whose image sets it: ct)"),
         "fluid": _fluid_schema(),
@@ -54,16 +55,17 @@ def case_schema() -> dict:
 
 def _fluid_schema() -> dict:
     return {
-        "density": Field(float, 1000.0, **positive("rest density rho0, kg/m^3")),
-        "dynamic_viscosity": Field(float, 1.0e-3, **positive("dynamic viscosity mu, Pa s")),
+        "density": Field(float, 1000.0, **in_range(1e-6, 1e6, "rest density rho0, kg/m^3")),
+        "dynamic_viscosity": Field(float, 1.0e-3, **in_range(1e-10, 1e10,
+                                                              "dynamic viscosity mu, Pa s")),
         "body_force": Field(list, doc="volume force per unit mass along each axis, m/s^2"),
-        "sound_speed": Field((float, type(None)), None, **positive(
+        "sound_speed": Field((float, type(None)), None, **in_range(1e-12, 1e12,
             "artificial sound speed c, m/s; null: Morris 1997 rule")),
-        "reynolds": Field((float, type(None)), None, **positive(
+        "reynolds": Field((float, type(None)), None, **in_range(1e-12, 1e6,
             "target Reynolds number: sets |body_force| from the geometry's a-priori "
             "permeability (body_force then gives the direction)")),
-        "density_variation": Field(float, 0.01, check=lambda v: 0 < v < 0.2,
-                                   allowed="in (0, 0.2)",
+        "density_variation": Field(float, 0.01, check=lambda v: 1e-6 <= v < 0.2,
+                                   allowed="in [1e-6, 0.2)",
                                    doc="target relative density variation delta of the "
                                        "sound-speed rule"),
     }
@@ -71,10 +73,12 @@ def _fluid_schema() -> dict:
 
 def _time_step_schema() -> dict:
     return {
-        "dt": Field((float, type(None)), None, **positive("fixed time step, s")),
-        "cfl": Field(float, 0.25, **positive("dt <= cfl h / c (Morris 1997)")),
-        "viscous": Field(float, 0.125, **positive("dt <= viscous h^2 / nu (Morris 1997)")),
-        "force": Field(float, 0.25, **positive("dt <= force sqrt(h / |f|) (Morris 1997)")),
+        "dt": Field((float, type(None)), None, **in_range(1e-20, 1e6, "fixed time step, s")),
+        "cfl": Field(float, 0.25, **in_range(1e-6, 10, "dt <= cfl h / c (Morris 1997)")),
+        "viscous": Field(float, 0.125, **in_range(1e-6, 10,
+                                                  "dt <= viscous h^2 / nu (Morris 1997)")),
+        "force": Field(float, 0.25, **in_range(1e-6, 10,
+                                               "dt <= force sqrt(h / |f|) (Morris 1997)")),
         "split_step": Field(str, "auto", choices=("auto", "on", "off"),
                             doc="off: one pass per step gives the velocity and density "
                                 "rates, so the acoustic pair (v, rho) is stepped by "
@@ -84,7 +88,7 @@ def _time_step_schema() -> dict:
                                 "the density drifted with the positions for moving "
                                 "ones), stable to the CFL limit, one more density-only "
                                 "pass per step; auto: on where dt c^2 / nu > 0.75"),
-        "damping": Field(float, 1.0, check=lambda v: 0 < v < 2, allowed="in (0, 2)",
+        "damping": Field(float, 1.0, check=lambda v: 1e-6 <= v < 2, allowed="in [1e-6, 2)",
                          doc="dt <= damping / max_i lambda_i, lambda_i the diagonal of the "
                              "viscous operator with the wall factors (explicit stability "
                              "needs dt lambda < 2); binds near curved walls"),
@@ -127,28 +131,32 @@ def _run_schema() -> dict:
                                 "|fluid.body_force|); null: one solve along fluid.body_force"),
         "stop": Field(str, "steady", choices=("steady", "end_time", "steps"),
                       doc="stop criterion"),
-        "tolerance": Field(float, 1.0e-5, **positive(
+        "tolerance": Field(float, 1.0e-5, **in_range(1e-15, 1,
             "steady when |dU/dt| * window / |U| < tolerance")),
         "extrapolate": Field(bool, False, doc="transient extrapolation: fit the approach "
                              "U(t) = U_inf + A exp(-t/tau) to three samples one window "
                              "apart (Aitken), stop when U_inf changes by less than "
                              "tolerance per window, report k from U_inf with an error "
                              "estimate (docs/theory.md)"),
-        "window": Field((float, type(None)), None, **positive(
+        "window": Field((float, type(None)), None, **in_range(1e-20, 1e12,
             "steady-state window, s; null: 0.05 l^2 / nu of the geometry")),
-        "end_time": Field((float, type(None)), None, **positive("simulated time, s")),
+        "end_time": Field((float, type(None)), None, **in_range(1e-20, 1e12, "simulated time, s")),
         "snapshots": Field(list, [], item_type=float,
+                           check=lambda v: all(0 <= t <= 1e12 for t in v),
+                           allowed="a list of times in [0, 1e12] s",
                            doc="times (s) at which to keep the fluid state in the Result"),
-        "max_time": Field((float, type(None)), None, **positive(
+        "max_time": Field((float, type(None)), None, **in_range(1e-20, 1e12,
             "give up on steady state after this simulated time, s")),
-        "max_steps": Field(int, 2_000_000, check=lambda v: v >= 1, allowed=">= 1"),
+        "max_steps": Field(int, 2_000_000, check=lambda v: 1 <= v <= 10**15,
+                           allowed="in [1, 1e15]"),
         "chunk_steps": Field((int, type(None)), None,
-                             check=lambda v: v >= 1, allowed=">= 1",
+                             check=lambda v: 1 <= v <= 10**9, allowed="in [1, 1e9]",
                              doc="steps per compiled chunk between Python work"),
         "checkpoint_seconds": Field(float, 120.0, **positive(
             "wall seconds between checkpoints")),
         "progress_seconds": Field(float, 10.0, **positive("wall seconds between progress lines")),
-        "threads": Field((int, type(None)), None, check=lambda v: v >= 1, allowed=">= 1",
+        "threads": Field((int, type(None)), None, check=lambda v: 1 <= v <= 2**16,
+                         allowed="in [1, 65536]",
                          doc="numba threads; null: all cores allowed to this process"),
         "precision": Field(str, "float64", choices=("float64", "float32"),
                            doc="storage of the fluid fields (velocity, density, pressure, "
@@ -165,11 +173,14 @@ def _run_schema() -> dict:
                             "docs/steady_solver.md); auto: march (the steady solver does not yet "
                             "reach the march's accuracy in less time on the measured cases, "
                             "docs/steady_solver.md)"),
-        "steady_max_iterations": Field(int, 400, check=lambda v: v >= 1, allowed=">= 1",
+        "steady_max_iterations": Field(int, 400, check=lambda v: 1 <= v <= 10000,
+                                       allowed="in [1, 10000] (the Krylov basis and its "
+                                               "Hessenberg matrix grow with it)",
                                        doc="the steady solver's Krylov iterations at most "
                                            "(each one rate evaluation; the basis holds two "
                                            "vectors per iteration)"),
-        "steady_check_every": Field(int, 10, check=lambda v: v >= 1, allowed=">= 1",
+        "steady_check_every": Field(int, 10, check=lambda v: 1 <= v <= 10**9,
+                                    allowed="in [1, 1e9]",
                                     doc="iterations between the steady solver's k checks"),
     }
 
@@ -184,12 +195,28 @@ def _output_schema() -> dict:
 def load_yaml(path) -> dict:
     import yaml
     p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"{p}: file not found")
     try:
-        data = yaml.safe_load(p.read_text())
+        kind = "file" if p.is_file() else "folder" if p.is_dir() else "other" if p.exists() \
+            else None
+        text = p.read_text(encoding="utf-8") if kind == "file" else None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{p}: not UTF-8 text ({e}); a config is a YAML text file") from None
+    except (OSError, ValueError) as e:     # unreadable, a name too long, a NUL in the name
+        raise ConfigError(f"{p}: cannot be read ({type(e).__name__}: {e})") from None
+    if kind is None:
+        raise ConfigError(f"{p}: file not found")
+    if kind != "file":
+        raise ConfigError(f"{p}: is a {'folder' if kind == 'folder' else 'device or special file'}"
+                          ", not a YAML file")
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise ConfigError(f"{p}: not valid YAML: {e}") from None
+    except (ValueError, TypeError, OverflowError, RecursionError) as e:
+        # what PyYAML's constructors raise beyond YAMLError: an integer of more than 4300
+        # digits (Python's limit), nesting deeper than the recursion limit
+        raise ConfigError(f"{p}: not valid YAML: {type(e).__name__}: "
+                          f"{str(e)[:200]}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: top level must be a mapping of config keys")
     return data
@@ -214,9 +241,22 @@ def load_config(source, overrides: dict | None = None) -> dict:
 
 
 def set_dotted(d: dict, key: str, value):
+    """``d[a][b][c] = value`` for ``key = "a.b.c"``; a missing or null level becomes a mapping,
+    any other non-mapping on the way is refused (ConfigError naming the key)."""
+    if not isinstance(key, str) or not key or "" in key.split("."):
+        raise ConfigError(f"key {short_repr(key)}: must be a dotted config key, e.g. "
+                          "fluid.density")
     parts = key.split(".")
-    for p in parts[:-1]:
-        d = d.setdefault(p, {})
+    for i, p in enumerate(parts[:-1]):
+        if d.get(p) is None:
+            d[p] = {}
+        elif not isinstance(d[p], dict):
+            where = ".".join(parts[:i + 1])
+            raise ConfigError(f"key '{key}': {where} = {short_repr(d[p])} is not a mapping, so "
+                              f"it has no key '{parts[i + 1]}'" + (
+                                  f" (write {where} as a mapping, e.g. {{type: {d[p]}, ...}})"
+                                  if isinstance(d[p], str) else ""))
+        d = d[p]
     d[parts[-1]] = value
 
 
@@ -229,6 +269,13 @@ def resolve(data: dict, src: str | None = None) -> dict:
         _fail(src, "fluid.body_force", bf, f"must be a list of {dim} numbers (one per axis, dimension = {dim})")
     if not any(abs(b) > 0 for b in bf):
         _fail(src, "fluid.body_force", bf, "must be non-zero along at least one axis")
+    if not 1e-30 <= max(abs(b) for b in bf) <= 1e30:
+        _fail(src, "fluid.body_force", bf, "its largest component must be in [1e-30, 1e30] "
+              "m/s^2 (with fluid.reynolds only its direction counts)")
+    dirs = cfg["run"]["directions"]
+    if dirs and any("xyz".index(a) >= dim for a in dirs):
+        _fail(src, "run.directions", dirs, f"a {dim}D case has the axes "
+              + ", ".join("xyz"[:dim]))
 
     scheme = pm.lookup("scheme", cfg["scheme"], src=src, key="scheme")
     for cat in ("kernel", "boundary", "integrator", "eos"):

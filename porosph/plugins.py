@@ -11,7 +11,7 @@ import os
 import pluggy
 
 from porosph import hookspec
-from porosph.schema import ConfigError
+from porosph.schema import ConfigError, short_repr
 
 DEFAULT_PLUGINS = (
     "porosph.kernels.cubic_spline",
@@ -94,13 +94,19 @@ class PluginManager:
 
     def lookup(self, category, name, src=None, key=None):
         reg = self.registry()[category]
+        where = f"{src}: " if src else ""
+        names = sorted(reg)
+        if not isinstance(name, str):
+            # a list, mapping, number, ... where a name belongs (never hashed: a list or
+            # mapping is unhashable)
+            raise ConfigError(f"{where}{key or category} = {short_repr(name)}: must be a "
+                              f"{category} name (a string), not {type(name).__name__}; "
+                              f"registered: {', '.join(names)}")
         if name in reg:
             return reg[name][0]
-        names = sorted(reg)
-        close = difflib.get_close_matches(str(name), names, n=1)
+        close = difflib.get_close_matches(name, names, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        where = f"{src}: " if src else ""
-        raise ConfigError(f"{where}{key or category} = {name!r}: unknown {category}; "
+        raise ConfigError(f"{where}{key or category} = {short_repr(name)}: unknown {category}; "
                           f"registered: {', '.join(names)}{hint}")
 
     def origin(self, category, name):

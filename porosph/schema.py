@@ -44,7 +44,7 @@ class Field:
         types = self.type if isinstance(self.type, tuple) else (self.type,)
         v = value
         if float in types and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
+            v = _as_float(v, path, src)
         if isinstance(v, bool) and bool not in types:
             _fail(src, path, value, f"must be of type {_tname(types)}, not bool")
         if not isinstance(v, types):
@@ -65,8 +65,11 @@ class Field:
                 if self.item_type is float:
                     if isinstance(item, bool) or not isinstance(item, (int, float)):
                         _fail(src, f"{path}[{k}]", item, "must be a number")
-                    item = float(item)
-                elif not isinstance(item, self.item_type):
+                    item = _as_float(item, f"{path}[{k}]", src)
+                    if not math.isfinite(item):
+                        _fail(src, f"{path}[{k}]", item, "must be a finite number")
+                elif not isinstance(item, self.item_type) or (
+                        isinstance(item, bool) and self.item_type is not bool):
                     _fail(src, f"{path}[{k}]", item, f"must be a {_tname((self.item_type,))}")
                 out.append(item)
             v = out
@@ -75,9 +78,24 @@ class Field:
         if self.choices is not None and v not in self.choices:
             _fail(src, path, value, f"allowed: {', '.join(map(str, self.choices))}"
                   + _did_you_mean(v, self.choices))
-        if self.check is not None and v is not None and not self.check(v):
-            _fail(src, path, value, f"must be {self.allowed}" + (f" ({self.doc})" if self.doc else ""))
+        if self.check is not None and v is not None:
+            try:
+                ok = self.check(v)
+            except (TypeError, ValueError, ArithmeticError):   # a value the check cannot judge
+                ok = False
+            if not ok:
+                _fail(src, path, value, f"must be {self.allowed}"
+                      + (f" ({self.doc})" if self.doc else ""))
         return v
+
+
+def _as_float(v, path, src):
+    """An int (or float) as a float; an integer beyond the float range is refused."""
+    try:
+        return float(v)
+    except OverflowError:
+        _fail(src, path, v, "must be a finite number (this integer exceeds the float range, "
+                            "about 1.8e308)")
 
 
 def _tname(types):
@@ -93,7 +111,17 @@ def _did_you_mean(v, options):
 
 def _fail(src, path, value, msg):
     where = f"{src}: " if src else ""
-    raise ConfigError(f"{where}{path} = {value!r}: {msg}")
+    raise ConfigError(f"{where}{path} = {short_repr(value)}: {msg}")
+
+
+def short_repr(value, limit=200) -> str:
+    """repr of a value for a message: at most ``limit`` characters (an integer of any size,
+    a long list or text is shortened, never an error)."""
+    try:
+        r = repr(value)
+    except ValueError:           # an integer beyond Python's digit limit for str()
+        r = f"<an integer of about {int(value.bit_length() * 0.30103)} digits>"
+    return r if len(r) <= limit else r[:limit] + " ..."
 
 
 def validate_mapping(data, schema: dict, path: str, src: str | None):
@@ -126,3 +154,15 @@ def validate_mapping(data, schema: dict, path: str, src: str | None):
 
 def positive(doc=""):
     return dict(check=lambda v: v > 0, allowed="> 0", doc=doc)
+
+
+def in_range(lo, hi, doc=""):
+    """A number in [lo, hi]. The bounds of porosph's dimensional inputs (lengths, fluid
+    properties, times, the force) keep every derived scale (spacing, a-priori permeability and
+    velocity, sound speed, time step, step counts) inside the floating-point range, so a value
+    that validates never overflows or divides by zero later."""
+    return dict(check=lambda v: lo <= v <= hi, allowed=f"in [{lo:g}, {hi:g}]", doc=doc)
+
+
+# the range of every length a geometry takes (m): nanometre pores to metre-sized cells
+LENGTH = (1e-9, 1e3)

@@ -36,6 +36,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from porosph.config import ConfigError, Field, load_yaml, resolve, set_dotted, validate_mapping
+from porosph.schema import _fail, short_repr
+
+
+def _count_or_auto(v):
+    return v == "auto" or (isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 2**16)
+
 
 STUDY_SCHEMA = {
     "name": Field(str, "study", doc="study name (plots, summary)"),
@@ -51,13 +57,29 @@ STUDY_SCHEMA = {
                        doc="error column against literature values where porosph has one"),
     "executor": {
         "type": Field(str, "local", choices=("local", "dask")),
-        "workers": Field((int, str), "auto", doc="parallel cases, or auto"),
-        "threads": Field((int, str), "auto", doc="numba threads per case, or auto"),
+        "workers": Field((int, str), "auto", check=_count_or_auto,
+                         allowed="auto or an integer in [1, 65536]", doc="parallel cases"),
+        "threads": Field((int, str), "auto", check=_count_or_auto,
+                         allowed="auto or an integer in [1, 65536]",
+                         doc="numba threads per case"),
         "address": Field((str, type(None)), None,
                          doc="dask scheduler address; null: a local dask cluster"),
     },
     "report": Field(list, [], item_type=dict, doc="plots to write at the end"),
 }
+
+
+def _file_name(v):
+    return bool(v) and v not in (".", "..") and "/" not in v and "\\" not in v and "\0" not in v
+
+
+def report_schema() -> dict:
+    """The keys of one ``report`` entry (porosph.report.PLOTS names the plots)."""
+    from porosph.report import PLOTS
+    return {"type": Field(str, choices=tuple(PLOTS), doc="the plot"),
+            "group": Field((str, type(None)), None, doc="a swept key: one series per value"),
+            "file": Field(str, "", check=_file_name, allowed="a file name (no folder)",
+                          doc="the image file in the output folder; default: the plot's name")}
 
 RESULT_COLUMNS = ["case", "config_hash", "porosity", "permeability", "permeability_mD",
                   "k_normalised", "k_normalised_by", "reynolds", "steps", "simulated_time",
@@ -81,12 +103,23 @@ class Study:
     def __init__(self, spec: dict, src: str | None = None, base_dir: Path | None = None):
         self.src = src
         self.spec = validate_mapping(copy.deepcopy(spec), STUDY_SCHEMA, "", src)
+        rs = report_schema()
+        # each report entry checked now, not after the last case ran; only the keys given
+        # are kept (the plots take their defaults)
+        self.spec["report"] = [{k: v for k, v in validate_mapping(r, rs, f"report[{i}]", src)
+                                .items() if k in r} for i, r in enumerate(self.spec["report"])]
         base = self.spec["base"]
         if isinstance(base, str):
+            if not base.strip():
+                _fail(src, "base", base, "must be a case config (a mapping) or the path of "
+                                         "one (a YAML file)")
             p = Path(base)
             if not p.is_absolute() and base_dir is not None:
                 p = base_dir / p
-            base = load_yaml(p)
+            try:
+                base = load_yaml(p)
+            except ConfigError as e:
+                raise ConfigError(f"{src + ': ' if src else ''}base = {base!r}: {e}") from None
         self.base = base
         self.cases = self._expand()
 
@@ -101,8 +134,12 @@ class Study:
         where = f"{self.src}: " if self.src else ""
         for part in ("product", "zip"):
             for k, v in sw[part].items():
+                if not isinstance(k, str) or not k or "" in k.split("."):
+                    raise ConfigError(f"{where}sweep.{part}: key {short_repr(k)}: must be a "
+                                      "dotted config key, e.g. fluid.density")
                 if not isinstance(v, list) or not v:
-                    raise ConfigError(f"{where}sweep.{part}.{k} = {v!r}: must be a non-empty list")
+                    raise ConfigError(f"{where}sweep.{part}.{k} = {short_repr(v)}: must be a "
+                                      "non-empty list")
         zl = {len(v) for v in sw["zip"].values()}
         if len(zl) > 1:
             raise ConfigError(f"{where}sweep.zip: lists must have equal lengths, got "
@@ -117,8 +154,15 @@ class Study:
                 cfg = copy.deepcopy(self.base)
                 for k, v in values.items():
                     _check_path(self.base, k, where)
-                    set_dotted(cfg, k, v)
+                    try:
+                        set_dotted(cfg, k, v)
+                    except ConfigError as e:
+                        raise ConfigError(f"{where}sweep key '{k}': in base, {e}") from None
                 name = self._name(values)
+                if name in ("", ".", ".."):
+                    raise ConfigError(f"{where}case_name = {self.spec['case_name']!r} gives the "
+                                      f"case name {name!r}; allowed: a name that is not empty, "
+                                      "'.' or '..' (it names the case's folder)")
                 try:
                     resolved = resolve(cfg, None)
                 except ConfigError as e:
@@ -224,8 +268,8 @@ def _short(v):
     if isinstance(v, float):
         return f"{v:g}"
     if isinstance(v, dict):
-        return v.get("type", "x")
-    return str(v)
+        return _short(v.get("type", "x"))
+    return short_repr(v, 60) if not isinstance(v, str) else v[:60]
 
 
 def _fmt(values):

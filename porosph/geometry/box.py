@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from porosph.schema import Field
+from porosph.schema import LENGTH, Field, in_range
 from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
@@ -45,6 +45,6 @@ class Box(Geometry):
 @hookimpl
 def porosph_geometries():
     return [GeometrySpec("box", Box, params={
-        "size": Field(float, check=lambda v: v > 0, allowed="> 0", doc="edge of the cube, m")},
+        "size": Field(float, **in_range(*LENGTH, "edge of the cube, m"))},
         description="periodic box of fluid, no solid (benchmarks, invariants)",
         example={"dimension": 2, "geometry": {"type": "box", "size": 1e-3}, "resolution": 12})]

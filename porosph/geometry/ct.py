@@ -31,7 +31,7 @@ import numpy as np
 
 from porosph.geometry import DistanceField, Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
-from porosph.schema import ConfigError, Field
+from porosph.schema import LENGTH, ConfigError, Field, in_range
 
 AXES = "xyz"
 
@@ -330,9 +330,9 @@ def porosph_geometries():
     return [GeometrySpec("ct", CT, params={
         "path": Field(str, doc="image file: multi-page TIFF, a folder or glob of TIFF slices, "
                                ".npy, or a headerless raw volume"),
-        "voxel_size": Field(float, check=lambda v: v > 0, allowed="> 0",
-                            doc="voxel edge, m (no default: the scanner's value; a wrong unit "
-                                "moves k by its square)"),
+        "voxel_size": Field(float, **in_range(*LENGTH, "voxel edge, m (no default: the "
+                                                       "scanner's value; a wrong unit moves k "
+                                                       "by its square)")),
         "threshold": Field((float, str, type(None)), None,
                            doc="grey value that separates solid from pore, or otsu"),
         "solid": Field(str, "above", choices=("above", "below"),

@@ -12,11 +12,12 @@ import math
 
 import numpy as np
 
-from porosph.schema import ConfigError, Field
+from porosph.schema import LENGTH, ConfigError, Field, in_range
 from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
 C_MAX = {"square": math.pi / 4, "hexagonal": math.pi / (2 * math.sqrt(3))}
+MIN_SOLID_FRACTION = 1e-9
 
 
 class Cylinders(Geometry):
@@ -58,6 +59,16 @@ class Cylinders(Geometry):
         if c is not None and not 0 < c < C_MAX[g["arrangement"]]:
             raise ConfigError(f"{where}geometry.solid_fraction = {c}: must be in (0, "
                               f"{C_MAX[g['arrangement']]:.4f}) for a {g['arrangement']} array")
+        try:
+            geo = Cylinders.from_config(cfg)      # radius and cell: do the cylinders overlap?
+        except ConfigError as e:
+            raise ConfigError(f"{where}{e}") from None
+        if geo.solid_fraction < MIN_SOLID_FRACTION:
+            key = "solid_fraction" if c is not None else "radius"
+            raise ConfigError(f"{where}geometry.{key} = {g[key]}: gives the solid fraction "
+                              f"{geo.solid_fraction:.3g}; allowed from {MIN_SOLID_FRACTION:g} "
+                              "(the a-priori permeability of thinner cylinders is not "
+                              "representable)")
 
     def fitted(self, dx):
         """The same array on a cell that is a whole number of spacings dx."""
@@ -120,15 +131,15 @@ class Cylinders(Geometry):
 @hookimpl
 def porosph_geometries():
     return [GeometrySpec("cylinders", Cylinders, params={
-        "cell_size": Field(float, check=lambda v: v > 0, allowed="> 0",
-                           doc="edge of the square cell / nearest-neighbour distance, m"),
+        "cell_size": Field(float, **in_range(*LENGTH, "edge of the square cell / "
+                                                      "nearest-neighbour distance, m")),
         "arrangement": Field(str, "square", choices=("square", "hexagonal")),
         "solid_fraction": Field((float, type(None)), None, check=lambda v: 0 < v < 1,
                                 allowed="in (0, 1)", doc="area fraction of solid"),
-        "radius": Field((float, type(None)), None, check=lambda v: v > 0, allowed="> 0",
-                        doc="cylinder radius, m (instead of solid_fraction)"),
-        "height": Field((float, type(None)), None, check=lambda v: v > 0, allowed="> 0",
-                        doc="cell height, m (set by fitting to the lattice; normally null)"),
+        "radius": Field((float, type(None)), None, **in_range(
+            *LENGTH, "cylinder radius, m (instead of solid_fraction)")),
+        "height": Field((float, type(None)), None, **in_range(
+            *LENGTH, "cell height, m (set by fitting to the lattice; normally null)")),
     }, description="periodic square or hexagonal array of cylinders, exact signed distance",
         example={"dimension": 2, "geometry": {"type": "cylinders", "arrangement": "hexagonal",
                                               "cell_size": 1e-3, "solid_fraction": 0.3},

@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from porosph.schema import ConfigError, Field
+from porosph.schema import LENGTH, ConfigError, Field, in_range
 from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
@@ -28,6 +28,7 @@ BASIS = {
 }
 # radius of touching spheres in units of the cubic cell edge
 TOUCHING = {"sc": 0.5, "bcc": math.sqrt(3) / 4, "fcc": math.sqrt(2) / 4}
+MIN_SOLID_FRACTION = 1e-9         # the least solid fraction a lattice may have
 
 
 @lru_cache(maxsize=None)
@@ -234,9 +235,17 @@ class Lattice(Geometry):
             raise ConfigError(f"{where}geometry: give exactly one of porosity, radius, "
                               f"radius_over_cell (got {', '.join(given) or 'none'})")
         try:
-            Lattice.from_config(cfg)
+            geo = Lattice.from_config(cfg)
         except ConfigError as e:
             raise ConfigError(f"{where}{e}") from None
+        if geo.solid_fraction < MIN_SOLID_FRACTION:
+            key = given[0]
+            raise ConfigError(f"{where}geometry.{key} = {g[key]}: gives the porosity "
+                              f"{geo.phi!r}; allowed up to 1 - {MIN_SOLID_FRACTION:g} "
+                              "(radius_over_cell from "
+                              f"{radius_for_porosity(geo.lattice, 1 - MIN_SOLID_FRACTION):.3g}"
+                              " for this lattice): the a-priori permeability of smaller "
+                              "spheres is not representable")
 
     @property
     def reference_length(self):
@@ -302,12 +311,10 @@ class Lattice(Geometry):
 def porosph_geometries():
     return [GeometrySpec("lattice", Lattice, params={
         "lattice": Field(str, choices=("sc", "bcc", "fcc"), doc="sphere packing"),
-        "cell_size": Field(float, check=lambda v: v > 0, allowed="> 0",
-                           doc="edge of the cubic cell, m"),
+        "cell_size": Field(float, **in_range(*LENGTH, "edge of the cubic cell, m")),
         "porosity": Field((float, type(None)), None, check=lambda v: 0 < v < 1,
                           allowed="in (0, 1)", doc="porosity (the radius follows exactly)"),
-        "radius": Field((float, type(None)), None, check=lambda v: v > 0, allowed="> 0",
-                        doc="sphere radius, m"),
+        "radius": Field((float, type(None)), None, **in_range(*LENGTH, "sphere radius, m")),
         "radius_over_cell": Field((float, type(None)), None, check=lambda v: v > 0,
                                   allowed="> 0", doc="sphere radius in units of the cell edge"),
         "offset": Field(list, [0.5, 0.5, 0.5], length=3,

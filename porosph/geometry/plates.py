@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from porosph.schema import ConfigError, Field
+from porosph.schema import LENGTH, ConfigError, Field, in_range
 from porosph.geometry import Domain, FlowScales, Geometry, GeometrySpec
 from porosph.hookspec import hookimpl
 
@@ -87,10 +87,10 @@ def porosph_geometries():
     return [GeometrySpec(
         "plates", Plates,
         params={
-            "gap": Field(float, check=lambda v: v > 0, allowed="> 0",
-                         doc="distance between the wetted plate surfaces, m"),
-            "length": Field((float, type(None)), None, check=lambda v: v > 0, allowed="> 0",
-                            doc="periodic length along the plates, m; null: the minimum"),
+            "gap": Field(float, **in_range(*LENGTH, "distance between the wetted plate "
+                                                     "surfaces, m")),
+            "length": Field((float, type(None)), None, **in_range(
+                *LENGTH, "periodic length along the plates, m; null: the minimum")),
         },
         description="two parallel plates normal to y, wetted surfaces at y = 0 and y = gap",
         example={"dimension": 2, "geometry": {"type": "plates", "gap": 1e-3}, "resolution": 12})]
