@@ -30,18 +30,29 @@ FAMILIES = {
     "3d_dynamic": ("sc_dynamic", [12, 24, 40]),    # moving particles, morris walls (auto)
     "3d_steady": ("sc_steady", [12, 24, 32]),      # run.solver: steady
     "2d_fixed": ("cyl", [50, 200, 400]),
+    "2d_dynamic": ("cyl_dynamic", [50, 200, 400]),
     "3d_ct": ("ct", [24, 48, 64]),                 # a voxel image, one voxel per particle
 }
+# the estimate against measured peaks away from the fitted porosity (kind, N, porosity)
+CHECKS = [("sc", 40, 0.3), ("sc", 40, 0.95), ("sc_steady", 24, 0.3), ("cyl", 300, 0.9),
+          ("ct", 48, 0.85)]
+# the time estimate against whole runs to steady state (kind, N, porosity)
+TIME_CHECKS = [("sc_full", 16, 0.875), ("sc_full", 24, 0.6), ("cyl_full", 50, 0.7),
+               ("cyl_full", 100, 0.9)]
 
 
-def config(kind, n, tmp):
+def config(kind, n, tmp, porosity=None):
     base = {"fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01},
             "run": {"stop": "steps", "max_steps": 20, "threads": 2, "progress_seconds": 1e9},
             "output": {"vtu": False}}
+    if kind in ("sc_full", "cyl_full"):
+        cfg = config(kind[:-5] if kind == "cyl_full" else "sc", n, tmp, porosity)
+        cfg["run"] = {"threads": 2, "progress_seconds": 1e9}
+        return cfg
     if kind in ("sc", "sc_dynamic", "sc_steady"):
         cfg = dict(base, dimension=3, resolution=n,
-                   geometry={"type": "lattice", "lattice": "sc", "porosity": 0.6,
-                             "cell_size": 1e-3})
+                   geometry={"type": "lattice", "lattice": "sc",
+                             "porosity": porosity or 0.6, "cell_size": 1e-3})
         if kind == "sc_dynamic":
             cfg["fluid"] = {"body_force": [1.0, 0.0, 0.0], "reynolds": 20.0}
             cfg["run"] = dict(base["run"], mode="dynamic")
@@ -49,32 +60,36 @@ def config(kind, n, tmp):
             cfg["run"] = dict(base["run"], stop="steady", solver="steady",
                               steady_max_iterations=40, tolerance=1e-12)
         return cfg
-    if kind == "cyl":
+    if kind in ("cyl", "cyl_dynamic"):
+        dyn = kind == "cyl_dynamic"
         return dict(base, dimension=2, resolution=n, fluid={"body_force": [1.0, 0.0],
-                                                            "reynolds": 0.01},
-                    geometry={"type": "cylinders", "solid_fraction": 0.3, "cell_size": 1e-3})
+                                                            "reynolds": 20.0 if dyn else 0.01},
+                    run=dict(base["run"], mode="dynamic" if dyn else "auto"),
+                    geometry={"type": "cylinders", "solid_fraction": 1 - (porosity or 0.7),
+                              "cell_size": 1e-3})
     if kind == "ct":
         import numpy as np
         rng = np.random.default_rng(1)
         idx = np.indices((n, n, n)).reshape(3, -1).T
         solid = np.zeros(n**3, bool)
-        for c in rng.uniform(0, n, (70, 3)):           # solid fraction about 0.4
+        count = 70 if porosity is None else int(-np.log(porosity) / 0.00724)
+        for c in rng.uniform(0, n, (count, 3)):        # overlapping balls of radius 0.12 n
             d = np.abs(idx - c)
             d = np.minimum(d, n - d)
             solid |= np.sum(d**2, axis=1) < (0.12 * n) ** 2
-        path = Path(tmp) / f"spheres_{n}.npy"
+        path = Path(tmp) / f"spheres_{n}_{count}.npy"
         np.save(path, solid.reshape(n, n, n).astype(np.uint8))
         return dict(base, dimension=3, geometry={"type": "ct", "path": str(path),
                                                   "voxel_size": 1e-6, "solid_labels": [1]})
     raise ValueError(kind)
 
 
-def _child(kind, n, tmp):
+def _child(kind, n, tmp, porosity=None):
     import resource
     import porosph as pph
-    from porosph.scene import Scene  # noqa: F401
-    cfg = config(kind, n, tmp)
+    cfg = config(kind, n, tmp, porosity)
     sim = pph.Simulation.from_config(cfg)
+    est = sim.estimate.bytes
     lo, L, per, cells = sim.scene.box(sim.layout.support)
     t = time.perf_counter()
     res = sim.run(quiet=True)
@@ -85,6 +100,8 @@ def _child(kind, n, tmp):
         "kernel": res.config["kernel"]["type"], "boundary": res.config["boundary"]["type"],
         "sites": int(cells.prod()), "n_fluid": res.n_fluid, "n_solid": res.n_solid,
         "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "estimate_bytes": est, "porosity": res.porosity,
+        "estimate_steps": sim.estimate.steps, "estimate_seconds": sim.estimate.seconds,
         "steps": steps, "stepping_s": res.timings["stepping_s"], "wall_s": wall,
         "seconds_per_particle_step": res.timings["stepping_s"] / max(steps, 1)
         / max(res.n_fluid, 1)}))
@@ -93,10 +110,11 @@ def _child(kind, n, tmp):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--families", nargs="*", default=list(FAMILIES))
-    ap.add_argument("--_child", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument("--_child", nargs=4, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a._child:
-        return _child(a._child[0], int(a._child[1]), a._child[2])
+        por = None if a._child[3] == "-" else float(a._child[3])
+        return _child(a._child[0], int(a._child[1]), a._child[2], por)
     import tempfile
     from porosph.io import atomic_write_text
     rows = []
@@ -107,8 +125,8 @@ def main():
         kind, ns = FAMILIES[fam]
         for n in ns:
             for attempt in (0, 1):    # the first run of a family may compile its engine
-                out = subprocess.run([sys.executable, __file__, "--_child", kind, str(n), tmp],
-                                     capture_output=True, text=True)
+                out = subprocess.run([sys.executable, __file__, "--_child", kind, str(n), tmp,
+                                      "-"], capture_output=True, text=True)
                 if out.returncode != 0:
                     raise SystemExit(f"{fam} {n}: {out.stderr[-2000:]}")
                 if attempt == 1 or n != ns[0]:
@@ -129,9 +147,43 @@ def main():
                      "seconds_per_particle_step_largest": c["seconds_per_particle_step"]}
         print(f"{fam}: {slope:.0f} bytes per lattice site above "
               f"{fits[fam]['base_bytes'] / 1e6:.0f} MB")
+    # the steady solver's Krylov basis: its memory beyond the march's per fluid particle and
+    # iteration (the family runs 40 iterations)
+    if "3d_steady" in fits and "3d_fixed" in fits:
+        st = sorted((r for r in rows if r["family"] == "3d_steady"), key=lambda r: r["sites"])
+        phi = st[-1]["n_fluid"] / st[-1]["sites"]
+        fits["3d_steady"]["bytes_per_fluid_iteration"] = (
+            (fits["3d_steady"]["bytes_per_site"] - fits["3d_fixed"]["bytes_per_site"])
+            / (phi * st[-1]["steps"]))
+    checks = []
+    print(f"{'check':<22s} {'estimate MB':>12s} {'peak MB':>9s} {'ratio':>6s}")
+    for kind, n, por in CHECKS:
+        out = subprocess.run([sys.executable, __file__, "--_child", kind, str(n), tmp, str(por)],
+                             capture_output=True, text=True)
+        if out.returncode != 0:
+            raise SystemExit(f"check {kind} {n} {por}: {out.stderr[-2000:]}")
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        r["ratio"] = r["estimate_bytes"] / r["peak_rss_bytes"]
+        checks.append(r)
+        print(f"{kind + ' ' + str(n) + ' phi ' + str(por):<22s} "
+              f"{r['estimate_bytes'] / 1e6:>12.0f} {r['peak_rss_bytes'] / 1e6:>9.0f} "
+              f"{r['ratio']:>6.2f}", flush=True)
+    time_checks = []
+    print(f"{'time check':<22s} {'steps est':>9s} {'steps':>7s} {'s est':>7s} {'s':>7s}")
+    for kind, n, por in TIME_CHECKS:
+        out = subprocess.run([sys.executable, __file__, "--_child", kind, str(n), tmp, str(por)],
+                             capture_output=True, text=True)
+        if out.returncode != 0:
+            raise SystemExit(f"time check {kind} {n} {por}: {out.stderr[-2000:]}")
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        time_checks.append(r)
+        print(f"{kind + ' ' + str(n) + ' phi ' + str(por):<22s} {r['estimate_steps']:>9.0f} "
+              f"{r['steps']:>7d} {r['estimate_seconds']:>7.1f} {r['stepping_s']:>7.1f}",
+              flush=True)
     atomic_write_text(DATA, json.dumps({
         "machine": f"{platform.machine()}, Python {platform.python_version()}",
-        "threads": 2, "rows": rows, "fits": fits}, indent=1) + "\n")
+        "threads": 2, "rows": rows, "fits": fits, "checks": checks,
+        "time_checks": time_checks}, indent=1) + "\n")
     print(f"wrote {DATA}")
 
 

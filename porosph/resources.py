@@ -5,19 +5,20 @@ The estimate is a model fitted to measured whole runs (``benchmarks/resources.py
 ``benchmarks/results/resources.json``, this machine class: x86_64, 2 cores): the peak resident
 set of a run is
 
-    bytes = base + per_site * sites + per_fluid * n_fluid
+    bytes = base + per_site * sites  (+ the steady solver's basis per fluid particle and iteration)
 
-with ``sites`` the lattice sites of the particle box (the particle build evaluates the
-geometry on all of them, and the distance field is tabulated at dx/2) and ``n_fluid`` the
-fluid particles (the engine's per-particle arrays, the stencil, the wall weights and, for the
-steady solver, its Krylov basis). The run time is the measured time per fluid particle-step of
-the mode times the expected steps: for a march to steady state the relaxation time of the
+with ``sites`` the lattice sites of the particle box: the particle build evaluates the
+geometry on all of them, the distance field is tabulated at dx/2, and the engine's
+per-particle arrays, the stencil and the wall weights follow the particles. The run time is
+the measured time per fluid particle-step of the mode times the expected steps: for a march to steady state the relaxation time of the
 slowest mode (docs/theory.md: the Brinkman time k / (nu phi) or the Darcy pressure diffusion
 time L^2 nu phi / (4 pi^2 k c^2), whichever is longer) times the number of e-foldings that
 the steady test needs (ln(window / (tau * tolerance))); for ``stop: steps`` and ``end_time``
-the steps asked for; for the steady solver its iteration bound. Measured against runs it is
-good to about a factor of 2 (``benchmarks/results/resources.json``, ``time_check``); it is an
-estimate for planning, and the memory refusal leaves a 10% margin.
+the steps asked for; for the steady solver its iteration bound. How close both come to
+measured runs is in ``benchmarks/results/resources.json`` ("checks", "time_checks"); it is an
+estimate for planning (the steps to steady state come out up to 5 times low where the walls'
+damping bound, which only the prepared engine measures, shortens dt); the memory refusal
+takes 1.3 times the estimate against 90% of what is available.
 """
 from __future__ import annotations
 
@@ -30,20 +31,30 @@ import numpy as np
 
 from porosph.schema import ConfigError
 
-# Fitted by benchmarks/resources.py (benchmarks/results/resources.json): (base, per_site,
-# per_fluid) bytes for (dimension, family); family: fixed (creeping, eulerian), dynamic,
-# steady (run.solver: steady, per 100 Krylov iterations beyond the march's arrays).
+# Fitted by benchmarks/resources.py (benchmarks/results/resources.json, "fits"): peak bytes =
+# base + per_site * lattice sites, for (dimension, family, source); family: fixed (creeping,
+# eulerian) or dynamic; source: analytic shapes or images (geometry ct, whose label and distance
+# volumes add per voxel). Measured at porosity about 0.6 (the checks in that file compare other
+# porosities: the model is 22% low to 43% high there, so the refusal takes UNDER = 1.3 times
+# it). The 3D dynamic image family is not measured: it takes the fixed one, the larger.
 MEMORY = {
-    (2, "fixed"): (190e6, 120.0, 600.0),
-    (2, "dynamic"): (190e6, 120.0, 600.0),
-    (3, "fixed"): (200e6, 150.0, 1500.0),
-    (3, "dynamic"): (200e6, 150.0, 1500.0),
+    (3, "fixed", "analytic"): (193e6, 1569.0),
+    (3, "dynamic", "analytic"): (178e6, 237.0),
+    (2, "fixed", "analytic"): (190e6, 184.0),
+    (2, "dynamic", "analytic"): (176e6, 147.0),
+    (3, "fixed", "image"): (211e6, 3494.0),
+    (3, "dynamic", "image"): (211e6, 3494.0),
 }
-STEADY_BYTES_PER_FLUID_ITERATION = 2 * 4 * 8.0     # two vectors of (dim + 1) float64 per iteration
-# seconds per fluid particle-step at 2 threads (benchmarks/resources.py; docs/benchmarks/engine.md)
+# run.solver: steady: its Krylov basis and preconditioner beyond the march's arrays, per fluid
+# particle and iteration (the same file, "3d_steady")
+STEADY_BYTES_PER_FLUID_ITERATION = 141.0
+# seconds per fluid particle-step at 2 threads, the engine benchmark's stepping alone
+# (docs/benchmarks/engine.md: sc_40 creeping 1.33, dynamic 0.51; the Morris lattice creeping
+# 7.84, dynamic 3.30 M particle-steps/s)
 SPEED = {(2, "fixed"): 1.3e-7, (2, "dynamic"): 3.0e-7,
-         (3, "fixed"): 8.0e-7, (3, "dynamic"): 2.0e-6}
-MARGIN = 0.9          # refuse above 90% of the memory available
+         (3, "fixed"): 7.5e-7, (3, "dynamic"): 2.0e-6}
+MARGIN = 0.9          # refuse above 90% of the memory available ...
+UNDER = 1.3           # ... by the estimate times the largest under-estimate measured (22%)
 
 
 @dataclass
@@ -64,7 +75,8 @@ class Estimate:
 
     @property
     def fits(self) -> bool:
-        return self.available_bytes is None or self.bytes <= MARGIN * self.available_bytes
+        return (self.available_bytes is None
+                or UNDER * self.bytes <= MARGIN * self.available_bytes)
 
     def describe(self) -> dict:
         return {**asdict(self), "fits": self.fits,
@@ -137,9 +149,9 @@ def _family(mode):
     return "fixed" if mode in ("creeping", "eulerian") else "dynamic"
 
 
-def memory_bytes(dim, mode, solver, sites, n_fluid, iterations=0) -> float:
-    base, per_site, per_fluid = MEMORY[(dim, _family(mode))]
-    b = base + per_site * sites + per_fluid * n_fluid
+def memory_bytes(dim, mode, solver, sites, n_fluid, iterations=0, image=False) -> float:
+    base, per_site = MEMORY[(dim, _family(mode), "image" if image else "analytic")]
+    b = base + per_site * sites
     if solver == "steady":
         b += STEADY_BYTES_PER_FLUID_ITERATION * iterations * n_fluid
     return b
@@ -188,7 +200,8 @@ def estimate(cfg, scene, lay, fluid, support) -> Estimate:
                                   plan.window, dom.L)
     threads = cfg["run"]["threads"] or numba.config.NUMBA_NUM_THREADS
     iters = cfg["run"]["steady_max_iterations"] if solver == "steady" else 0
-    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, iters)
+    image = bool(getattr(scene.geometry, "image_resolution", False))
+    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, iters, image)
     per = SPEED[(scene.dim, _family(lay.mode))] * 2.0 / max(min(threads, 2), 1)
     if solver == "steady":
         per *= 2.5              # two rate evaluations and the preconditioner per iteration
@@ -204,8 +217,8 @@ def require(est: Estimate, cfg, src=None):
     if est.fits:
         return
     where = f"{src}: " if src else ""
-    base = MEMORY[(cfg["dimension"], _family(est.mode))][0]
-    room = max(MARGIN * est.available_bytes - base, 0.0)
+    base = min(v[0] for v in MEMORY.values())
+    room = max(MARGIN * est.available_bytes / UNDER - base, 0.0)
     scale = (room / max(est.bytes - base, 1.0)) ** (1.0 / max(cfg["dimension"], 1))
     if cfg["geometry"]["type"] == "ct":
         hint = ("crop the image (geometry.crop) or raise geometry.voxels_per_particle "

@@ -116,3 +116,24 @@ def test_dry_run_command_prints_the_estimate(tmp_path):
     assert "1,000,000 lattice sites" in text and "mode creeping" in text
     assert "auto: kernel wendland_c2 and boundary mirror" in text
     assert not (tmp_path / "runs").exists()
+
+
+def test_memory_constants_are_the_measured_fits():
+    """porosph.resources carries the fits of benchmarks/resources.py (its JSON is the data)."""
+    from pathlib import Path
+    data = json.loads((Path(__file__).parents[1] / "benchmarks" / "results"
+                       / "resources.json").read_text())
+    keys = {"3d_fixed": (3, "fixed", "analytic"), "3d_dynamic": (3, "dynamic", "analytic"),
+            "2d_fixed": (2, "fixed", "analytic"), "2d_dynamic": (2, "dynamic", "analytic"),
+            "3d_ct": (3, "fixed", "image")}
+    for fam, key in keys.items():
+        fit = data["fits"][fam]
+        base, per_site = resources.MEMORY[key]
+        assert per_site == pytest.approx(fit["bytes_per_site"], rel=0.02), fam
+        assert base == pytest.approx(fit["base_bytes"], rel=0.02), fam
+    assert resources.STEADY_BYTES_PER_FLUID_ITERATION == pytest.approx(
+        data["fits"]["3d_steady"]["bytes_per_fluid_iteration"], rel=0.02)
+    # the model against measured peaks away from the fitted porosity: within what the
+    # refusal's factor covers
+    for c in data["checks"]:
+        assert resources.UNDER * c["ratio"] >= 1.0 and c["ratio"] < 1.5, c
