@@ -14,7 +14,12 @@ def _parse_set(items):
         if "=" not in it:
             raise SystemExit(f"porosph: --set {it!r}: expected KEY=VALUE (e.g. resolution=20)")
         k, v = it.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
+        try:
+            out[k.strip()] = yaml.safe_load(v)
+        except (yaml.YAMLError, ValueError, RecursionError) as e:
+            from porosph.config import ConfigError
+            raise ConfigError(f"--set {it!r}: the value is not valid YAML "
+                              f"({type(e).__name__}: {str(e)[:200]})") from None
     return out
 
 

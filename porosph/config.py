@@ -236,7 +236,10 @@ def load_config(source, overrides: dict | None = None) -> dict:
         data = copy.deepcopy(source)
     if overrides:
         for k, v in overrides.items():
-            set_dotted(data, k, v)
+            try:
+                set_dotted(data, k, v)
+            except ConfigError as e:
+                raise ConfigError(f"{src + ': ' if src else ''}override (--set) {e}") from None
     return resolve(data, src)
 
 

@@ -29,6 +29,7 @@ import hashlib
 import io
 import itertools
 import json
+import math
 import os
 import sys
 import time
@@ -80,6 +81,8 @@ def report_schema() -> dict:
             "group": Field((str, type(None)), None, doc="a swept key: one series per value"),
             "file": Field(str, "", check=_file_name, allowed="a file name (no folder)",
                           doc="the image file in the output folder; default: the plot's name")}
+
+MAX_CASES = 100_000       # cases a study may expand to (each is resolved before the first runs)
 
 RESULT_COLUMNS = ["case", "config_hash", "porosity", "permeability", "permeability_mD",
                   "k_normalised", "k_normalised_by", "reynolds", "steps", "simulated_time",
@@ -144,6 +147,10 @@ class Study:
         if len(zl) > 1:
             raise ConfigError(f"{where}sweep.zip: lists must have equal lengths, got "
                               + ", ".join(f"{k}: {len(v)}" for k, v in sw["zip"].items()))
+        n = math.prod(len(v) for v in sw["product"].values()) * (zl.pop() if zl else 1)
+        if n > MAX_CASES:
+            raise ConfigError(f"{where}sweep: {n} cases (the product of the product lists' "
+                              f"lengths times the zip length); allowed at most {MAX_CASES}")
         pkeys = list(sw["product"])
         zkeys = list(sw["zip"])
         zipped = list(zip(*sw["zip"].values())) if zkeys else [()]
@@ -156,13 +163,15 @@ class Study:
                     _check_path(self.base, k, where)
                     try:
                         set_dotted(cfg, k, v)
-                    except ConfigError as e:
-                        raise ConfigError(f"{where}sweep key '{k}': in base, {e}") from None
+                    except ConfigError as e:      # a non-mapping on the key's way in base
+                        msg = str(e).removeprefix(f"key '{k}': ")
+                        raise ConfigError(f"{where}sweep key '{k}': base.{msg}") from None
                 name = self._name(values)
-                if name in ("", ".", ".."):
+                if name in ("", ".", "..") or len(name) > 200:
                     raise ConfigError(f"{where}case_name = {self.spec['case_name']!r} gives the "
-                                      f"case name {name!r}; allowed: a name that is not empty, "
-                                      "'.' or '..' (it names the case's folder)")
+                                      f"case name {short_repr(name, 80)}; allowed: a name of "
+                                      "1 to 200 characters other than '.' and '..' (it names "
+                                      "the case's folder)")
                 try:
                     resolved = resolve(cfg, None)
                 except ConfigError as e:

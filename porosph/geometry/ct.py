@@ -216,7 +216,7 @@ def _mirror_axes(mirror, flow_axis, where):
         if flow_axis is None:
             raise ConfigError(f"{where}geometry.mirror = 'flow' needs fluid.body_force")
         return (flow_axis,)
-    if isinstance(mirror, str) or any(a not in AXES for a in mirror):
+    if isinstance(mirror, str) or any(a not in tuple(AXES) for a in mirror):
         raise ConfigError(f"{where}geometry.mirror = {mirror!r}: a list of physical axes "
                           "(x, y, z) or 'flow'")
     return tuple(sorted({AXES.index(a) for a in mirror}))
@@ -321,7 +321,7 @@ def _ct_example(folder):
 
 
 def _list_of_axes(v):
-    return v == "flow" or (isinstance(v, list) and all(a in AXES for a in v))
+    return v == "flow" or (isinstance(v, list) and all(a in tuple(AXES) for a in v))
 
 
 @hookimpl
