@@ -1,4 +1,4 @@
-"""Command line: ``porosph run | study | render | plugins | cache | schema | bench``."""
+"""Command line: ``porosph run | study | inspect | render | plugins | cache | schema | bench``."""
 from __future__ import annotations
 
 import argparse
@@ -53,6 +53,14 @@ def cmd_run(a):
             print(f"wrote {render(out)}")
         except RenderError as e:
             print(f"porosph: --plot: {e}", file=sys.stderr)
+    return 0
+
+
+def cmd_inspect(a):
+    from porosph.inspect import inspect
+    cfg_path = Path(a.config)
+    out = Path(a.out) if a.out else Path("runs") / cfg_path.stem / "inspect"
+    inspect(cfg_path, out, overrides=_parse_set(a.set), pictures=not a.no_pictures)
     return 0
 
 
@@ -167,6 +175,15 @@ def main(argv=None):
     st.add_argument("--fresh", action="store_true", help="recompute every case")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(fn=cmd_study)
+    ins = sub.add_parser("inspect", help="what a case is before it runs (porosity, "
+                                         "percolation, thin pores, memory, time; pictures of "
+                                         "images): porosph inspect CONFIG")
+    ins.add_argument("config")
+    ins.add_argument("--out", help="folder for inspect.json and the pictures "
+                                   "(default runs/<config name>/inspect)")
+    ins.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key")
+    ins.add_argument("--no-pictures", action="store_true", help="skip the pictures")
+    ins.set_defaults(fn=cmd_inspect)
     rd = sub.add_parser("render", help="PNG of the velocity magnitude in the pore space of a "
                                        "finished run: porosph render DIR")
     rd.add_argument("dir", help="a run's output folder (final.vtu, summary.json)")

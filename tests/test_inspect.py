@@ -108,3 +108,15 @@ def test_inspect_fiberform(tmp_path):
     rec = inspect(cfg, tmp_path, pictures=False, log=lambda m: None)
     assert rec["porosity"] == pytest.approx(0.833, abs=0.002)      # ../shared/ct/README.md
     assert all(rec["percolates"]) and rec["connected_porosity"] > 0.83
+
+
+def test_inspect_command(tmp_path, capsys):
+    import yaml
+    from porosph.cli import main
+    cfgp = tmp_path / "c.yaml"
+    cfgp.write_text(yaml.safe_dump(_cfg(_write(tmp_path, _tube()))))
+    assert main(["inspect", str(cfgp), "--out", str(tmp_path / "o"), "--no-pictures"]) == 0
+    assert "percolates: x yes, y no, z no" in capsys.readouterr().out
+    assert main(["inspect", str(cfgp), "--out", str(tmp_path / "o"),
+                 "--set", "fluid.body_force=[0, 0, 1]"]) == 2
+    assert "does not percolate along the flow axis z" in capsys.readouterr().err
