@@ -43,7 +43,9 @@ def cmd_run(a):
           f"porosity {s['porosity']}  Re {s['reynolds']:.3g}  steps {s['steps']}  "
           f"t {s['simulated_time']:.4g} s  wall {s['wall_seconds']:.1f} s  "
           f"converged {s['converged']}")
-    print(f"wrote {out / 'summary.json'}, {out / 'final.vtu'}")
+    written = [out / f for f in ("summary.json", "final.vtu", "final.vti", "slices.png")
+               if (out / f).exists()]
+    print("wrote " + ", ".join(map(str, written)))
     if a.plot:
         if (out / "profile.csv").exists():
             from porosph.viz import plot_profile

@@ -187,7 +187,11 @@ def _run_schema() -> dict:
 
 def _output_schema() -> dict:
     return {
-        "vtu": Field(bool, True, doc="write final.vtu"),
+        "vtu": Field(bool, True, doc="write final.vtu (the particles)"),
+        "vti": Field(bool, True, doc="write final.vti in the fixed-particle modes: velocity, "
+                                    "speed, pressure and the pore mask on the particle "
+                                    "lattice as a VTK image (for a voxel image at one voxel "
+                                    "per particle, the voxel grid)"),
         "profile": Field(bool, True, doc="write profile.csv where the geometry defines one"),
     }
 

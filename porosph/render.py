@@ -99,3 +99,39 @@ def render(run_dir, out=None, window=(1000, 800)) -> Path:
     with atomic_path(out, suffix=".png") as tmp:
         Image.fromarray(img).save(tmp, format="PNG")
     return out
+
+
+def speed_slices(path, lo, dx, shape, x_fluid, v_fluid, title="") -> Path | None:
+    """The speed on the three orthogonal mid planes of a 3D fixed-particle run (matplotlib;
+    the solid grey), written atomically as ``path``; None without matplotlib."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    n = np.asarray(shape, np.int64)[:3]
+    idx = np.rint((x_fluid - np.asarray(lo)[:3]) / dx - 0.5).astype(np.int64)
+    speed = np.full(tuple(n), np.nan)
+    speed[tuple(idx.T)] = np.linalg.norm(v_fluid, axis=1)
+    vmax = np.nanmax(speed) if np.isfinite(speed).any() else 1.0
+    cmap = plt.get_cmap("viridis").copy()
+    cmap.set_bad("0.6")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.4))
+    planes = [("z", speed[:, :, n[2] // 2].T, "x", "y"), ("y", speed[:, n[1] // 2, :].T, "x", "z"),
+              ("x", speed[n[0] // 2, :, :].T, "y", "z")]
+    im = None
+    for ax, (name, img, hx, vy) in zip(axes, planes):
+        im = ax.imshow(np.ma.masked_invalid(img), origin="lower", cmap=cmap, vmin=0, vmax=vmax,
+                       interpolation="nearest")
+        ax.set_title(f"{name} mid plane")
+        ax.set_xlabel(f"{hx} (particles)")
+        ax.set_ylabel(f"{vy} (particles)")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="speed (m/s)")
+    fig.suptitle(title, fontsize=10)
+    from porosph.io import atomic_savefig
+    try:
+        atomic_savefig(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
+    return Path(path)

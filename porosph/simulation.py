@@ -319,11 +319,24 @@ class Simulation:
 
     # ---------------------------------------------------------------------------------
     def write_outputs(self, res: Result, out):
-        """final.vtu, history.csv, profile.csv (plates) and summary.json, each atomically."""
+        """final.vtu, final.vti (fixed particles), history.csv, profile.csv (plates) and
+        summary.json, each atomically."""
         from porosph.analysis.poiseuille import write_profile
         from porosph.io import atomic_write_text
         out = Path(out)
-        self._write_vtu(out / "final.vtu")
+        if self.config["output"]["vtu"]:
+            self._write_vtu(out / "final.vtu")
+        if self.config["output"]["vti"] and self.layout.fixed:
+            from porosph.io import write_lattice_vti
+            lo, _, _, n = self.scene.box(self.layout.support)
+            S = self.engine.S
+            write_lattice_vti(out / "final.vti", lo, self.layout.dx, n, S.x, S.v, S.p)
+            if getattr(self.scene.geometry, "image_resolution", False):
+                from porosph.render import speed_slices
+                speed_slices(out / "slices.png", lo, self.layout.dx, n, S.x, S.v,
+                             f"{self.config['geometry']['path']}: speed, k = "
+                             f"{res.permeability:.4g} m^2 ({res.mode}, flow along "
+                             f"{'xyz'[int(np.argmax(np.abs(self.fluid.body_force)))]})")
         hist = ["step,time,U,relative_change"] + [
             f"{r['step']},{r['time']:.10g},{r['U']:.10g},{r.get('relative_change')}"
             for r in res.history]

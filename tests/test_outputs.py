@@ -154,3 +154,43 @@ def test_study_workers_end_with_their_driver_and_the_study_resumes(tmp_path):
                    capture_output=True)
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 3
+
+
+def _read_vti(path):
+    """A minimal reader of porosph's .vti (inline base64 binary, UInt64 headers)."""
+    import base64
+    import xml.etree.ElementTree as ET
+    root = ET.parse(path).getroot()
+    img = root.find("ImageData")
+    ext = [int(v) for v in img.get("WholeExtent").split()]
+    shape = tuple(ext[2 * i + 1] - ext[2 * i] + 1 for i in range(3))
+    out = {"origin": [float(v) for v in img.get("Origin").split()],
+           "spacing": [float(v) for v in img.get("Spacing").split()], "shape": shape}
+    types = {"Float64": "<f8", "UInt8": "u1"}
+    for da in img.iter("DataArray"):
+        raw = base64.b64decode(da.text)
+        n = int(np.frombuffer(raw[:8], "<u8")[0])
+        a = np.frombuffer(raw[8:8 + n], types[da.get("type")])
+        out[da.get("Name")] = a.reshape(-1, int(da.get("NumberOfComponents")))
+    return out
+
+
+def test_final_vti_holds_the_fields_on_the_lattice(tmp_path):
+    import porosph as pph
+    cfg = {"dimension": 3, "geometry": {"type": "lattice", "lattice": "sc", "porosity": 0.784,
+                                        "cell_size": 1e-3},
+           "resolution": 10, "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01},
+           "run": {"stop": "steps", "max_steps": 50}}
+    sim = pph.Simulation.from_config(cfg)
+    res = sim.run(out_dir=tmp_path, quiet=True)
+    vti = _read_vti(tmp_path / "final.vti")
+    assert vti["shape"] == (10, 10, 10) and np.allclose(vti["spacing"], 1e-4)
+    assert np.allclose(vti["origin"], 0.5e-4)
+    pore = vti["pore"][:, 0].reshape(vti["shape"], order="F")
+    assert pore.sum() == res.n_fluid
+    # every fluid particle's velocity at its lattice point (x fastest, as VTK orders points)
+    idx = np.rint(res.x_fluid / 1e-4 - 0.5).astype(int)
+    flat = idx[:, 0] + 10 * (idx[:, 1] + 10 * idx[:, 2])
+    assert np.array_equal(vti["velocity"][flat], res.v_fluid)
+    assert np.array_equal(vti["pressure"][flat, 0], res.p_fluid)
+    assert np.all(vti["velocity"][vti["pore"][:, 0] == 0] == 0)

@@ -168,3 +168,51 @@ def write_particles_vtu(path, xf, vf, rhof, pf, xs, rho0, ps, flag=None):
     mesh = meshio.Mesh(pts, cells, point_data=data)
     with atomic_path(path, suffix=".vtu") as tmp:
         meshio.write(tmp, mesh, file_format="vtu")
+
+
+def write_lattice_vti(path, lo, dx, shape, x_fluid, v_fluid, p_fluid):
+    """The fluid fields of a fixed-particle run on its lattice as a VTK image (.vti), one point
+    per lattice site ``lo + (i + 1/2) dx``: ``velocity`` (3 components, m/s), ``speed`` (m/s),
+    ``pressure`` (Pa) and ``pore`` (1 fluid, 0 solid: velocity and pressure 0 there). ParaView
+    volume-renders, slices and traces streamlines on it directly. For a voxel image at one
+    voxel per particle the lattice is the voxel grid."""
+    import base64
+    path = Path(path)
+    dim = x_fluid.shape[1]
+    n = np.ones(3, np.int64)
+    n[:dim] = np.asarray(shape, np.int64)[:dim]
+    idx = np.rint((x_fluid - np.asarray(lo)[:dim]) / dx - 0.5).astype(np.int64)
+    if np.any(idx < 0) or np.any(idx >= n[:dim]):
+        raise ValueError("a fluid particle lies outside the lattice box")
+    flat = idx[:, 0] + n[0] * (idx[:, 1] + (n[1] * idx[:, 2] if dim == 3 else 0))
+    N = int(np.prod(n))
+    vel = np.zeros((N, 3))
+    vel[flat, :dim] = v_fluid
+    pres = np.zeros(N)
+    pres[flat] = p_fluid
+    pore = np.zeros(N, np.uint8)
+    pore[flat] = 1
+
+    def arr(name, a, vtype, comps=1):
+        raw = np.ascontiguousarray(a).tobytes()
+        blob = base64.b64encode(np.uint64(len(raw)).tobytes() + raw).decode("ascii")
+        return (f'        <DataArray type="{vtype}" Name="{name}" NumberOfComponents="{comps}" '
+                f'format="binary">{blob}</DataArray>')
+    origin = np.zeros(3)
+    origin[:dim] = np.asarray(lo, float)[:dim] + dx / 2
+    ext = " ".join(f"0 {int(v) - 1}" for v in n)
+    sp = f"{dx!r} {dx!r} {dx!r}"
+    text = "\n".join([
+        '<?xml version="1.0"?>',
+        '<VTKFile type="ImageData" version="1.0" byte_order="LittleEndian" '
+        'header_type="UInt64">',
+        f'  <ImageData WholeExtent="{ext}" Origin="{" ".join(map(repr, origin.tolist()))}" '
+        f'Spacing="{sp}">',
+        f'    <Piece Extent="{ext}">',
+        '      <PointData Scalars="speed" Vectors="velocity">',
+        arr("velocity", vel.astype("<f8"), "Float64", 3),
+        arr("speed", np.linalg.norm(vel, axis=1).astype("<f8"), "Float64"),
+        arr("pressure", pres.astype("<f8"), "Float64"),
+        arr("pore", pore, "UInt8"),
+        "      </PointData>", "    </Piece>", "  </ImageData>", "</VTKFile>", ""])
+    atomic_write_text(path, text)
