@@ -210,7 +210,12 @@ def main(argv=None):
     try:
         return a.fn(a)
     except ConfigError as e:
-        print(f"porosph: config error: {e}", file=sys.stderr)
+        # checks after load_config (the Simulation, the plan, the image) see a dict, not the
+        # file: name it here, so that every config error names its file
+        src, msg = getattr(a, "config", None) or getattr(a, "study", None), str(e)
+        if src and not msg.startswith(str(src)):
+            msg = f"{src}: {msg}"
+        print(f"porosph: config error: {msg}", file=sys.stderr)
         return 2
     except SimulationUnstable as e:
         print(f"porosph: {e}", file=sys.stderr)

@@ -486,3 +486,39 @@ def test_a_case_name_too_long_for_a_folder(tmp_path):
     p = study_file(tmp_path, case_name="{resolution}" * 120,
                    sweep={"product": {"resolution": [16]}})
     study_refused(p, "case_name", "1 to 200 characters")
+
+
+@pytest.mark.parametrize("change,named", [
+    ({"dtype": "S1"}, "geometry.dtype"), ({"dtype": "V1"}, "geometry.dtype"),
+    ({"shape": [-24, -24, 24]}, "geometry.shape"), ({"npy": "S1"}, "values"),
+])
+def test_raw_and_npy_images_that_hold_no_grey_values(tmp_path, change, named):
+    import numpy as np
+    img = np.ones((24, 24, 24), np.uint8)
+    img[6:18, 6:18, :] = 0
+    img.tofile(tmp_path / "v.raw")
+    geo = {"type": "ct", "path": str(tmp_path / "v.raw"), "voxel_size": 1e-5, "threshold": 1,
+           "shape": [24, 24, 24], "dtype": "uint8"}
+    if "npy" in change:
+        np.save(tmp_path / "s.npy", np.zeros((24, 24, 24), change["npy"]))
+        geo.update(path=str(tmp_path / "s.npy"), shape=None, dtype=None)
+    else:
+        geo.update(change)
+    with pytest.raises(ConfigError, match=named):
+        Scene.from_config(load_config({"dimension": 3, "geometry": geo,
+                                       "fluid": {"body_force": [1.0, 0.0, 0.0]}}))
+
+
+def test_start_from_a_folder_that_is_no_finished_run(tmp_path):
+    from porosph.solvers.start import read_source
+    with pytest.raises(ConfigError, match=r"run\.start_from = .*not a finished run"):
+        read_source(tmp_path, 2)
+
+
+def test_cli_names_the_file_for_errors_found_after_load_config(tmp_path, capsys):
+    from porosph.cli import main
+    p = tmp_path / "fast.yaml"          # mirror walls at a Reynolds number that moves particles
+    p.write_text(yaml.safe_dump(changed(CYLINDERS, fluid__reynolds=1000.0, boundary="mirror")))
+    assert main(["run", str(p), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert f"config error: {p}: boundary: mirror" in err, err

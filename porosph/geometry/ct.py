@@ -350,6 +350,8 @@ def porosph_geometries():
                                      doc="particle spacing in voxels"),
         "reader": Field((str, type(None)), None, doc="image reader; null: by the suffix"),
         "shape": Field((list, type(None)), None, item_type=int,
+                       check=lambda v: len(v) in (2, 3) and all(n >= 1 for n in v),
+                       allowed="[nz, ny, nx] (or [ny, nx]): positive integers",
                        doc="raw volumes: [nz, ny, nx]"),
         "dtype": Field((str, type(None)), None, doc="raw volumes: numpy dtype (uint8, ...)"),
         "byte_order": Field(str, "little", choices=("little", "big"), doc="raw volumes"),

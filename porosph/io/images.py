@@ -18,6 +18,9 @@ from porosph.hookspec import hookimpl
 from porosph.schema import ConfigError
 
 
+GREY_KINDS = "biuf"      # numpy dtype kinds a grey value may have: bool, int, uint, float
+
+
 @dataclass(frozen=True)
 class ImageReaderSpec:
     """A reader: ``read(path, options, where) -> ndarray (z, y, x)``; ``suffixes`` it claims
@@ -83,6 +86,9 @@ def read_raw(path, options, where):
     except TypeError:
         raise ConfigError(f"{where}geometry.dtype = {dtype!r}: not a numpy dtype (e.g. uint8, "
                           "uint16, int16, float32)") from None
+    if dt.kind not in GREY_KINDS:
+        raise ConfigError(f"{where}geometry.dtype = {dtype!r}: grey values must be numbers: "
+                          "a bool, integer or float dtype (e.g. uint8, uint16, float32)")
     header = int(options.get("header_bytes") or 0)
     need = header + int(np.prod(shape)) * dt.itemsize
     size = Path(path).stat().st_size
@@ -129,6 +135,9 @@ def read_volume(path, options: dict, reader: str | None = None, src: str | None 
     spec = pm.lookup("image_reader", reader, src=src, key="geometry.reader")
     arr = spec.read(path, options, where)
     arr = np.asarray(arr)
+    if arr.dtype.kind not in GREY_KINDS:
+        raise ConfigError(f"{where}geometry.path = '{path}': an image of {arr.dtype} values; "
+                          "grey values must be numbers (bool, integer or float)")
     if arr.ndim == 2:
         arr = arr[None]
     if arr.ndim != 3:

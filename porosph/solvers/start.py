@@ -17,14 +17,20 @@ def read_source(source, dim):
                 np.asarray(source.config["fluid"]["body_force"], float),
                 source.config["geometry"])
     import meshio
-    src = Path(source)
-    vtu = src / "final.vtu" if src.is_dir() else src
-    summ = json.loads((vtu.parent / "summary.json").read_text())
-    mesh = meshio.read(vtu)
-    fl = mesh.point_data["kind"] == 0
-    return (mesh.points[fl, :dim], mesh.point_data["velocity"][fl, :dim],
-            mesh.point_data["pressure"][fl], summ["h"],
-            np.asarray(summ["config"]["fluid"]["body_force"], float), summ["config"]["geometry"])
+    try:
+        src = Path(source)
+        vtu = src / "final.vtu" if src.is_dir() else src
+        summ = json.loads((vtu.parent / "summary.json").read_text())
+        mesh = meshio.read(vtu)
+        fl = mesh.point_data["kind"] == 0
+        return (mesh.points[fl, :dim], mesh.point_data["velocity"][fl, :dim],
+                mesh.point_data["pressure"][fl], summ["h"],
+                np.asarray(summ["config"]["fluid"]["body_force"], float),
+                summ["config"]["geometry"])
+    except Exception as e:       # a missing or foreign file: meshio and json raise many types
+        raise ConfigError(f"run.start_from = {str(source)!r}: not a finished run (its output "
+                          "folder with final.vtu and summary.json, or that final.vtu): "
+                          f"{type(e).__name__}: {str(e)[:200]}") from None
 
 
 def start_from(engine, plan, fluid, geometry_config, source):
