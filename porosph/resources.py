@@ -45,6 +45,10 @@ MEMORY = {
     (3, "fixed", "image"): (211e6, 3494.0),
     (3, "dynamic", "image"): (211e6, 3494.0),
 }
+# images: the geometry's own volumes per voxel (grey, phase, labels, two distance transforms and
+# the signed distance), inside the fitted per-site bytes at one voxel per particle and added for
+# the voxels beyond one per particle (voxels_per_particle > 1)
+IMAGE_BYTES_PER_VOXEL = 40.0
 # run.solver: steady: its Krylov basis and preconditioner beyond the march's arrays, per fluid
 # particle and iteration (the same file, "3d_steady")
 STEADY_BYTES_PER_FLUID_ITERATION = 141.0
@@ -149,9 +153,10 @@ def _family(mode):
     return "fixed" if mode in ("creeping", "eulerian") else "dynamic"
 
 
-def memory_bytes(dim, mode, solver, sites, n_fluid, iterations=0, image=False) -> float:
+def memory_bytes(dim, mode, solver, sites, n_fluid, iterations=0, image=False,
+                 voxels=0) -> float:
     base, per_site = MEMORY[(dim, _family(mode), "image" if image else "analytic")]
-    b = base + per_site * sites
+    b = base + per_site * sites + IMAGE_BYTES_PER_VOXEL * max(voxels - sites, 0)
     if solver == "steady":
         b += STEADY_BYTES_PER_FLUID_ITERATION * iterations * n_fluid
     return b
@@ -201,7 +206,8 @@ def estimate(cfg, scene, lay, fluid, support) -> Estimate:
     threads = cfg["run"]["threads"] or numba.config.NUMBA_NUM_THREADS
     iters = cfg["run"]["steady_max_iterations"] if solver == "steady" else 0
     image = bool(getattr(scene.geometry, "image_resolution", False))
-    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, iters, image)
+    voxels = int(np.prod(scene.geometry.shape)) if image else 0
+    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, iters, image, voxels)
     per = SPEED[(scene.dim, _family(lay.mode))] * 2.0 / max(min(threads, 2), 1)
     if solver == "steady":
         per *= 2.5              # two rate evaluations and the preconditioner per iteration
@@ -233,3 +239,26 @@ def require(est: Estimate, cfg, src=None):
         f"({est.sites:,} lattice sites, about {est.n_fluid:,} fluid particles, mode "
         f"{est.mode}) and this process may use {_gb(est.available_bytes)} "
         f"({est.available_source}); {hint}")
+
+
+def require_image(voxels: int, voxels_per_particle: int, path, where=""):
+    """Refuse an image whose run cannot fit, before its segmentation and distance transforms
+    allocate (the creeping-mode estimate of an image run, porosity taken as 1: the upper
+    bound)."""
+    sites = voxels // max(voxels_per_particle, 1) ** 3
+    b = memory_bytes(3, "creeping", "march", sites, sites, image=True, voxels=voxels)
+    avail, source = available_memory()
+    if avail is None or UNDER * b <= MARGIN * avail:
+        return
+    base = MEMORY[(3, "fixed", "image")][0]
+    per = MEMORY[(3, "fixed", "image")][1]
+    k = voxels_per_particle
+    while UNDER * memory_bytes(3, "creeping", "march", voxels // k**3, voxels // k**3,
+                               image=True, voxels=voxels) > MARGIN * avail and k < 64:
+        k += 1
+    fit_voxels = int(max(MARGIN * avail / UNDER - base, 0) / (per + 0.0))
+    raise ConfigError(
+        f"{where}geometry.path = '{path}': {voxels:,} voxels at voxels_per_particle = "
+        f"{voxels_per_particle} need about {_gb(b)} and this process may use {_gb(avail)} "
+        f"({source}); crop it (geometry.crop) to about {fit_voxels:,} voxels"
+        + (f", or take voxels_per_particle = {k}" if k < 64 else ""))

@@ -3,7 +3,7 @@ typed field that checks one value.
 
 Every error names the source (file), the dotted key path, the value and what is allowed, e.g.::
 
-    examples/bad.yaml: fluid.dynamic_viscosity = -0.001: must be > 0 (Pa s)
+    examples/bad.yaml: fluid.dynamic_viscosity = -0.001: must be in [1e-10, 1e+10] (dynamic viscosity mu, Pa s)
 
 Components declare their options as :class:`Field` values; ``porosph.config`` assembles the
 case schema from them.

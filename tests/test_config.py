@@ -45,7 +45,7 @@ def test_wrong_type_is_refused_naming_the_key():
 
 
 def test_negative_viscosity_is_refused_naming_the_key():
-    with pytest.raises(ConfigError, match=r"fluid\.dynamic_viscosity = -0\.001: must be > 0"):
+    with pytest.raises(ConfigError, match=r"fluid\.dynamic_viscosity = -0\.001: must be in \[1e-10, 1e\+10\]"):
         load_config(cfg(fluid__dynamic_viscosity=-1e-3))
 
 
@@ -71,7 +71,7 @@ def test_file_errors_name_the_file(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text("dimension: 2\ngeometry: {type: plates, gap: -1}\nresolution: 10\n"
                  "fluid: {body_force: [1.0e-4, 0]}\n")
-    with pytest.raises(ConfigError, match=r"bad\.yaml: geometry\.gap = -1: must be > 0"):
+    with pytest.raises(ConfigError, match=r"bad\.yaml: geometry\.gap = -1: must be in \[1e-09, 1000\]"):
         load_config(p)
 
 

@@ -161,7 +161,7 @@ def test_signed_distance_halfway_between_voxel_centres():
 @pytest.mark.parametrize("bad,match", [
     ({"path": "missing.tif"}, "file not found"),
     ({"voxel_size": None}, "missing required key 'geometry.voxel_size'"),
-    ({"voxel_size": -1e-6}, "voxel_size = -1e-06: must be > 0"),
+    ({"voxel_size": -1e-6}, "voxel_size = -1e-06: must be in \\[1e-09, 1000\\]"),
     ({"threshold": "median"}, "a grey value or 'otsu'"),
     ({"threshold": None}, "give exactly one of threshold"),
     ({"crop": [[0, 40], [0, 16], [0, 16]]}, r"crop\[0\] = \[0, 40\]: outside"),

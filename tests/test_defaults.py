@@ -137,3 +137,30 @@ def test_memory_constants_are_the_measured_fits():
     # refusal's factor covers
     for c in data["checks"]:
         assert resources.UNDER * c["ratio"] >= 1.0 and c["ratio"] < 1.5, c
+
+
+def test_an_image_too_large_is_refused_before_its_distance_transforms(tmp_path):
+    """A 200^3 image (8 MB of grey) would need about 28 GB as a run: under a 2 GiB limit it is
+    refused naming the file, the crop and the voxels_per_particle that would fit, and the
+    process stays far below the limit (no distance transform ran)."""
+    import numpy as np
+    img = np.zeros((200, 200, 200), np.uint8)
+    img[:, :, :50] = 200
+    np.save(tmp_path / "big.npy", img)
+    cfg = {"dimension": 3, "geometry": {"type": "ct", "path": str(tmp_path / "big.npy"),
+                                        "voxel_size": 1e-6, "threshold": 100},
+           "fluid": {"body_force": [0.0, 1.0, 0.0], "reynolds": 0.01}}
+    code = ("import resource, porosph as pph\n"
+            "resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, resource.RLIM_INFINITY))\n"
+            f"cfg = {cfg!r}\n"
+            "try:\n"
+            "    pph.Simulation.from_config(cfg)\n"
+            "except pph.ConfigError as e:\n"
+            "    print('REFUSED', e)\n"
+            "print('PEAK', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert "REFUSED" in out.stdout and "big.npy" in out.stdout, out.stdout + out.stderr
+    assert "8,000,000 voxels" in out.stdout and "geometry.crop" in out.stdout
+    assert "voxels_per_particle = " in out.stdout
+    assert int(out.stdout.split("PEAK")[1].split()[0]) * 1024 < 2**30

@@ -60,10 +60,13 @@ class CT(Geometry):
         from porosph.io.images import read_volume
         grey = read_volume(path, self.options, reader, src)
         grey = self._crop(grey, crop)
+        self.mirrored = _mirror_axes(mirror, flow_axis, self.where)
+        # refused here, before the segmentation, labels and distance transforms allocate
+        from porosph.resources import require_image
+        require_image(grey.size * 2 ** len(self.mirrored), self.k, path, self.where)
         solid = self._segment(grey, threshold, solid, solid_labels)
         self.grey_shape = grey.shape
         mask = np.ascontiguousarray(solid.transpose(2, 1, 0))        # (x, y, z)
-        self.mirrored = _mirror_axes(mirror, flow_axis, self.where)
         for a in self.mirrored:
             mask = np.concatenate([mask, np.flip(mask, axis=a)], axis=a)
         self._check_fits(mask.shape)
