@@ -131,7 +131,7 @@ def layout(cfg: dict, scene, fluid, kernel, boundary, n_solid_total: int) -> Lay
 AUTO_CATEGORIES = ("kernel", "boundary")
 
 
-def choose_components(cfg: dict, scene, fluid, pm, particles_for):
+def choose_components(cfg: dict, scene, fluid, pm, particles_for, resolve_component):
     """Components named ``auto`` (or not named): the scheme's measured choice for the mode
     that runs (``Scheme.mode_defaults``; morris1997: mirror walls and wendland_c2 with fixed
     particles, morris walls and cubic_spline with moving ones, docs/choices.md).
@@ -140,11 +140,11 @@ def choose_components(cfg: dict, scene, fluid, pm, particles_for):
     choice is tried first and kept when the mode it gives is creeping or eulerian; else the
     moving-particle choice decides (a larger h can only raise the cell Reynolds number, so it
     stays dynamic). Components the config names always win. ``particles_for(cfg, kernel,
-    boundary, support)`` builds the scene's particles for a candidate (or refuses it).
+    boundary, support)`` builds the scene's particles for a candidate (or refuses it);
+    ``resolve_component`` is porosph.config's (this module stays below the config).
 
     Returns (config with every component concrete, particles, layout, defaults record:
     category -> {"type", "reason"}, empty when nothing was ``auto``)."""
-    from porosph.config import resolve_component
     auto = [c for c in AUTO_CATEGORIES if cfg[c]["type"] == "auto"]
     families = ("fixed", "dynamic") if auto else (None,)
     scheme = pm.lookup("scheme", cfg["scheme"])

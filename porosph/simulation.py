@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 
-from porosph.config import config_of_objects, load_config
+from porosph.config import config_of_objects, load_config, resolve_component
 from porosph.engine.prepare import prepare
 from porosph.fluid import Fluid
 from porosph.io.checkpoint import load_checkpoint, save_checkpoint
@@ -100,7 +100,7 @@ class Simulation:
 
         # components left to `auto`: the measured choice for the mode that runs
         cfg, self.particles, self.layout, self.defaults = choose_components(
-            _config, scene, self.fluid, self.pm, particles_for)
+            _config, scene, self.fluid, self.pm, particles_for, resolve_component)
         if self.estimate is not None and self.estimate.mode != self.layout.mode:
             self.estimate = self._estimate(cfg, None, None, self.layout.support, self.layout)
         self.config = cfg

@@ -14,10 +14,11 @@ COMPONENT = FOUNDATION
 ALLOWED = {
     "schema": set(), "hookspec": set(), "fluid": set(), "result": {"plan"},
     "kernels": COMPONENT, "eos": COMPONENT, "integrators": COMPONENT, "schemes": COMPONENT,
-    "boundaries": COMPONENT, "geometry": COMPONENT | {"io"}, "plugins": FOUNDATION,
+    "boundaries": COMPONENT, "geometry": COMPONENT | {"io", "resources"}, "plugins": FOUNDATION,
     "config": {"schema", "plugins"},
     "scene": {"schema", "plugins"},
     "plan": {"schema", "fluid"},
+    "resources": {"schema", "plan", "fluid"},
     "engine": {"schema"},
     "io": {"schema", "hookspec", "plugins"},
     "solvers": {"schema", "io"},
@@ -25,7 +26,8 @@ ALLOWED = {
     "analysis": {"schema", "io", "plugins", "scene", "geometry", "boundaries", "reference",
                  "config"},
 }
-TOP = {"__init__", "simulation", "tensor", "study", "report", "viz", "bench", "cli"}
+TOP = {"__init__", "simulation", "tensor", "study", "report", "viz", "render", "inspect",
+       "bench", "cli"}
 
 
 def _modules():

@@ -65,7 +65,7 @@ def test_cli_bad_config_exits_with_message(tmp_path, capsys):
     cfg = write(tmp_path, bad, "bad.yaml")
     assert main(["run", str(cfg), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "bad.yaml" in err and "fluid.dynamic_viscosity" in err and "> 0" in err
+    assert "bad.yaml" in err and "fluid.dynamic_viscosity" in err and "must be in" in err
     assert "Traceback" not in err
 
 
