@@ -23,9 +23,13 @@ def porosph_schemes():
                             "+0.3%, at 100 across; docs/choices.md, 'Wall model on curved "
                             "walls')",
                    "dynamic": "moving particles (dynamic mode): morris walls (the mirror model "
-                              "needs fixed particles) with cubic_spline at h = 2 dx, the "
-                              "kernel without a resolution-independent floor in the viscous "
-                              "operator (docs/choices.md, 'Smoothing length per kernel')"},
+                              "needs fixed particles) with cubic_spline at h = 2 dx, whose "
+                              "viscous operator has no resolution-independent floor "
+                              "(docs/choices.md, 'Smoothing length per kernel'); "
+                              "quintic_spline at h = dx is more accurate on plane Poiseuille "
+                              "(k +0.18% against +0.46% at 40 across) at 9 times the steps "
+                              "(docs/validation/poiseuille.md): name it where accuracy "
+                              "matters more than time"},
                description="Morris 1997 WCSPH with porosph's measured defaults"),
         Scheme("morris1997_published",
                defaults={"kernel": "quintic_spline", "boundary": "morris",
