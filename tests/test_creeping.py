@@ -120,8 +120,10 @@ def test_creeping_poiseuille_matches_series():
 def test_creeping_equals_dynamic_at_low_reynolds():
     """At Re = 0.01, over the start-up (particles move less than 5% of dx), fixed and
     moving particles give the same mean velocity to 0.1% for a cylinder array."""
+    # morris walls in both modes (the mirror model, the fixed modes' default, needs fixed
+    # particles)
     base = {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.3,
-            "cell_size": 1e-3}, "resolution": 20, "kernel": "wendland_c2",
+            "cell_size": 1e-3}, "resolution": 20, "kernel": "wendland_c2", "boundary": "morris",
             "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01}}
     U = {}
     for mode in ("dynamic", "creeping"):
@@ -197,7 +199,7 @@ def test_extrapolation_agrees_with_marching():
     criterion at the same tolerance and lands within 0.02% of the run marched to a tolerance
     10 times tighter, and its error estimate is reported."""
     base = {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.1,
-            "cell_size": 1e-3}, "resolution": 40, "kernel": "wendland_c2",
+            "cell_size": 1e-3}, "resolution": 40, "kernel": "wendland_c2", "boundary": "morris",
             "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01}}
     ref = pph.Simulation.from_config(dict(base, run={"tolerance": 1e-6})).run(quiet=True)
     plain = pph.Simulation.from_config(dict(base, run={"tolerance": 1e-5})).run(quiet=True)

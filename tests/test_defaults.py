@@ -60,8 +60,9 @@ def test_the_choice_is_in_the_summary(tmp_path):
     assert s["defaults"]["boundary"]["type"] == "mirror"
     assert s["resources"]["n_fluid"] == pytest.approx(res.n_fluid, rel=0.05)
     assert s["resources"]["sites"] == 12**3
-    # the estimate is a model: the measured peak lies within a factor of 2 of it
-    assert 0.5 < s["resources"]["bytes"] / s["timings"]["peak_rss_bytes"] < 2.0
+    # the model against measured peaks of fresh processes: benchmarks/results/resources.json
+    # (this process holds the whole test session, so only the record is checked here)
+    assert s["timings"]["peak_rss_bytes"] > 0 and s["resources"]["bytes"] > 1.9e8
 
 
 def test_estimate_counts_without_building_particles():

@@ -45,7 +45,7 @@ CASES = {
     "morris_lattice_eulerian": {
         "dimension": 2, "geometry": {"type": "cylinders", "arrangement": "square",
                                      "cell_size": 0.1, "radius": 0.02},
-        "resolution": 20, "kernel": "wendland_c2",
+        "resolution": 20, "kernel": "wendland_c2", "boundary": "morris",
         "fluid": {"density": 1000.0, "dynamic_viscosity": 1e-3, "body_force": [1e-6, 0.0]},
         "run": {"mode": "eulerian", "tolerance": 1e-4}},
     "poiseuille_dynamic": dict(_PLATES, resolution=10, kernel="wendland_c2", boundary="morris",

@@ -49,5 +49,5 @@ def test_principal_values_and_directions_of_a_rotated_tensor():
 def test_bad_directions_refused():
     with pytest.raises(pph.ConfigError, match="run.directions"):
         pph.load_config(dict(CYL, run={"directions": ["x", "x"]}))
-    with pytest.raises(pph.ConfigError, match="a 2D case has axes x, y"):
+    with pytest.raises(pph.ConfigError, match="a 2D case has (the )?axes x, y"):
         pph.run(dict(CYL, run={"directions": ["z"]}), quiet=True)
