@@ -141,7 +141,8 @@ def test_memory_constants_are_the_measured_fits():
 
 
 def test_an_image_too_large_is_refused_before_its_distance_transforms(tmp_path):
-    """A 200^3 image (8 MB of grey) would need about 28 GB as a run: under a 2 GiB limit it is
+    """A 200^3 image (8 MB of grey) would need about 28 GB as a run: under a 4 GiB
+    address-space limit (room for the interpreter, numba and their thread stacks) it is
     refused naming the file, the crop and the voxels_per_particle that would fit, and the
     process stays far below the limit (no distance transform ran)."""
     import numpy as np
@@ -152,7 +153,7 @@ def test_an_image_too_large_is_refused_before_its_distance_transforms(tmp_path):
                                         "voxel_size": 1e-6, "threshold": 100},
            "fluid": {"body_force": [0.0, 1.0, 0.0], "reynolds": 0.01}}
     code = ("import resource, porosph as pph\n"
-            "resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, resource.RLIM_INFINITY))\n"
+            "resource.setrlimit(resource.RLIMIT_AS, (4 * 2**30, resource.RLIM_INFINITY))\n"
             f"cfg = {cfg!r}\n"
             "try:\n"
             "    pph.Simulation.from_config(cfg)\n"
