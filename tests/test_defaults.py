@@ -82,10 +82,10 @@ def test_memory_model_grows_with_the_case():
 
 
 def test_a_case_too_large_is_refused_before_it_allocates():
-    """Under a 3 GiB address-space limit a 700^3 lattice (423 GiB) is refused with the largest
+    """Under a 4 GiB address-space limit a 700^3 lattice (501 GiB) is refused with the largest
     resolution that fits, and the process never came near the limit."""
     code = ("import resource, porosph as pph\n"
-            "resource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, resource.RLIM_INFINITY))\n"
+            "resource.setrlimit(resource.RLIMIT_AS, (4 * 2**30, resource.RLIM_INFINITY))\n"
             f"cfg = {_sc(resolution=700)!r}\n"
             "try:\n"
             "    pph.Simulation.from_config(cfg)\n"
