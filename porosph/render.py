@@ -22,8 +22,9 @@ class RenderError(RuntimeError):
 def lattice_image(points, dx, values, kind):
     """Particles on a lattice of spacing dx -> (origin, shape, cell values, cell kind) of the
     image whose cells they centre; sites without a particle get kind 1 (solid), value NaN."""
+    from porosph.io import lattice_indices
     lo = points.min(axis=0) - dx / 2
-    idx = np.rint((points - lo) / dx - 0.5).astype(np.int64)
+    idx = lattice_indices(points, lo, dx)
     shape = idx.max(axis=0) + 1
     flat = np.ravel_multi_index(tuple(idx.T), tuple(shape), order="F")
     val = np.full(int(np.prod(shape)), np.nan)
@@ -111,7 +112,8 @@ def speed_slices(path, lo, dx, shape, x_fluid, v_fluid, title="") -> Path | None
     except ImportError:
         return None
     n = np.asarray(shape, np.int64)[:3]
-    idx = np.rint((x_fluid - np.asarray(lo)[:3]) / dx - 0.5).astype(np.int64)
+    from porosph.io import lattice_indices
+    idx = lattice_indices(x_fluid, lo, dx)
     speed = np.full(tuple(n), np.nan)
     speed[tuple(idx.T)] = np.linalg.norm(v_fluid, axis=1)
     vmax = np.nanmax(speed) if np.isfinite(speed).any() else 1.0

@@ -170,6 +170,13 @@ def write_particles_vtu(path, xf, vf, rhof, pf, xs, rho0, ps, flag=None):
         meshio.write(tmp, mesh, file_format="vtu")
 
 
+def lattice_indices(points, lo, dx):
+    """Integer lattice indices of particles at ``lo + (i + 1/2) dx`` (one row per particle,
+    one column per axis of ``points``)."""
+    dim = points.shape[1]
+    return np.rint((points - np.asarray(lo, float)[:dim]) / dx - 0.5).astype(np.int64)
+
+
 def write_lattice_vti(path, lo, dx, shape, x_fluid, v_fluid, p_fluid):
     """The fluid fields of a fixed-particle run on its lattice as a VTK image (.vti), one point
     per lattice site ``lo + (i + 1/2) dx``: ``velocity`` (3 components, m/s), ``speed`` (m/s),
@@ -181,7 +188,7 @@ def write_lattice_vti(path, lo, dx, shape, x_fluid, v_fluid, p_fluid):
     dim = x_fluid.shape[1]
     n = np.ones(3, np.int64)
     n[:dim] = np.asarray(shape, np.int64)[:dim]
-    idx = np.rint((x_fluid - np.asarray(lo)[:dim]) / dx - 0.5).astype(np.int64)
+    idx = lattice_indices(x_fluid, lo, dx)
     if np.any(idx < 0) or np.any(idx >= n[:dim]):
         raise ValueError("a fluid particle lies outside the lattice box")
     flat = idx[:, 0] + n[0] * (idx[:, 1] + (n[1] * idx[:, 2] if dim == 3 else 0))
