@@ -79,8 +79,7 @@ class Estimate:
 
     @property
     def fits(self) -> bool:
-        return (self.available_bytes is None
-                or UNDER * self.bytes <= MARGIN * self.available_bytes)
+        return _within(self.bytes, self.available_bytes)
 
     def describe(self) -> dict:
         return {**asdict(self), "fits": self.fits,
@@ -96,6 +95,12 @@ class Estimate:
                 f"particles, mode {self.mode}, solver {self.solver}",
                 f"porosph: resources: memory about {_gb(self.bytes)} of {avail}",
                 f"porosph: resources: run time {t}"]
+
+
+def _within(estimate, available) -> bool:
+    """An estimate fits when 1.3 times it stays within 90% of what is available (or that is
+    unknown)."""
+    return available is None or UNDER * estimate <= MARGIN * available
 
 
 def _gb(b):
@@ -248,15 +253,14 @@ def require_image(voxels: int, voxels_per_particle: int, path, where=""):
     sites = voxels // max(voxels_per_particle, 1) ** 3
     b = memory_bytes(3, "creeping", "march", sites, sites, image=True, voxels=voxels)
     avail, source = available_memory()
-    if avail is None or UNDER * b <= MARGIN * avail:
+    if _within(b, avail):
         return
-    base = MEMORY[(3, "fixed", "image")][0]
-    per = MEMORY[(3, "fixed", "image")][1]
+    base, per = MEMORY[(3, "fixed", "image")]
     k = voxels_per_particle
-    while UNDER * memory_bytes(3, "creeping", "march", voxels // k**3, voxels // k**3,
-                               image=True, voxels=voxels) > MARGIN * avail and k < 64:
+    while k < 64 and not _within(memory_bytes(3, "creeping", "march", voxels // k**3,
+                                              voxels // k**3, image=True, voxels=voxels), avail):
         k += 1
-    fit_voxels = int(max(MARGIN * avail / UNDER - base, 0) / (per + 0.0))
+    fit_voxels = int(max(MARGIN * avail / UNDER - base, 0) / per)
     raise ConfigError(
         f"{where}geometry.path = '{path}': {voxels:,} voxels at voxels_per_particle = "
         f"{voxels_per_particle} need about {_gb(b)} and this process may use {_gb(avail)} "
