@@ -169,16 +169,18 @@ def _run_schema() -> dict:
         "solver": Field(str, "auto", choices=("auto", "march", "steady"),
                         doc="march: time marching to the stop criterion; steady: the creeping "
                             "mode's equations linearised about rest and solved by "
-                            "preconditioned flexible GMRES (porosph.solvers.steady, "
+                            "preconditioned restarted GMRES (porosph.solvers.steady, "
                             "docs/steady_solver.md); auto: march (the steady solver does not yet "
                             "reach the march's accuracy in less time on the measured cases, "
                             "docs/steady_solver.md)"),
         "steady_max_iterations": Field(int, 400, check=lambda v: 1 <= v <= 10000,
-                                       allowed="in [1, 10000] (the Krylov basis and its "
-                                               "Hessenberg matrix grow with it)",
+                                       allowed="in [1, 10000]",
                                        doc="the steady solver's Krylov iterations at most "
-                                           "(each one rate evaluation; the basis holds two "
-                                           "vectors per iteration)"),
+                                           "(each one rate evaluation)"),
+        "steady_restart": Field(int, 100, check=lambda v: 2 <= v <= 10000,
+                                allowed="in [2, 10000]",
+                                doc="the steady solver's GMRES restart length: its Krylov basis "
+                                    "holds this many + 1 vectors of (d + 1) values per particle"),
         "steady_check_every": Field(int, 10, check=lambda v: 1 <= v <= 10**9,
                                     allowed="in [1, 1e9]",
                                     doc="iterations between the steady solver's k checks"),

@@ -256,7 +256,8 @@ class Simulation:
                            scale_permeability(self.scene.geometry),
                            tolerance=rcfg["tolerance"],
                            max_iterations=rcfg["steady_max_iterations"],
-                           check_every=rcfg["steady_check_every"], log=log).solve()
+                           check_every=rcfg["steady_check_every"],
+                           restart=rcfg["steady_restart"], log=log).solve()
         mu, rho0, F = self.fluid.dynamic_viscosity, self.fluid.density, self.fluid.force_magnitude
         loop.history = [{"step": h["iteration"], "time": 0.0, "U": h["k"] * rho0 * F / mu,
                          "relative_change": h["relative_change"]} for h in rep.history]

@@ -16,34 +16,39 @@ velocity part is exactly linear, the density part's truncation error is eps z / 
 relative (about 1e-7). The same kernels, smoothing length, viscous term, boundary model,
 solid pressure (and its adjoint) and periodic images as the march, by construction.
 
-Krylov method: flexible GMRES without restart (Saad 2003, Iterative Methods for Sparse Linear
-Systems, 2nd ed., Algorithm 9.6), right-preconditioned, so that the residual it minimises is
-the true one. Preconditioner: block diagonal (Murphy, Golub & Wathen 2000, SIAM J. Sci.
-Comput. 21, 1969),
+Krylov method: GMRES(m), restarted, right preconditioned (Saad 2003, Iterative Methods for
+Sparse Linear Systems, 2nd ed., Alg. 6.9 and sec. 9.3.2), so that the residual it minimises is
+the true one and its memory is bounded by the restart length. Preconditioner: block diagonal
+(Murphy, Golub & Wathen 2000, SIAM J. Sci. Comput. 21, 1969),
 
     M = diag( A_h^-1 , S_h^-1 ),
 
 with A_h^-1 one V-cycle of smoothed-aggregation algebraic multigrid (pyamg; Vanek, Mandel &
 Brezina 1996) on the assembled fluid-fluid viscous operator plus the walls' exact viscous
-diagonal (each velocity component), and S_h the Schur complement -C A^-1 G approximated at
-both ends of its spectrum (Cahouet & Chabard 1988, Int. J. Numer. Meth. Fluids 8, 869, in
-the form for a drag term): at the pore scale A ~ nu Laplacian gives S ~ -c^2 / nu; at scales
-above the pores A ~ -nu / k gives S ~ -(c^2 k / nu) (-Laplacian), so
+diagonal (each velocity component), and S_h^-1 the sum of two parts, one for each end of the
+Schur complement's spectrum (after Cahouet & Chabard 1988, Int. J. Numer. Meth. Fluids 8,
+869, in the form for a drag term):
 
-    S_h^-1 r = -(nu / c^2) ( r + (dx^2 / k_est) L_7^-1 r ),
+    S_h^-1 r = -( F^-1 [ sigma(k) F[r] ] + (nu / c^2) (dx^2 / k_est) L_7^-1 r ).
 
-L_7 the 7-point (5-point in 2D) graph Laplacian of the fluid sites, Neumann at the walls,
-inverted by one AMG V-cycle, k_est the geometry's a-priori permeability.
+The pore-scale part is the exact inverse Schur complement of the unobstructed periodic
+lattice, sigma(k) = A(k) / (m^2 g' |Gamma(k)|^2), applied by FFT over the whole site lattice
+(:func:`lattice_schur_symbol`). It holds the Cahouet-Chabard value nu / c^2 at small k and the
+large values the near-null pressure modes need near the Brillouin-zone corners. The Darcy
+part acts above the pore scale, where A ~ -nu / k: L_7 is the 7-point (5-point in 2D) graph
+Laplacian of the fluid sites, Neumann at the walls, inverted by one AMG V-cycle, and k_est is
+the geometry's a-priori permeability.
 
 Null spaces: the constant density is an exact null vector (the pressure level, fixed in the
-march by the conserved total mass; the solver starts from rho0 and the right-hand side has
-no component along it). The collocated lattice's high-wavenumber pressure modes, which the
-SPH gradient hardly sees, are near-null: on the SC cell at 12^3, 537 of the 1,368 density
-modes have singular values below 1e-5 of the largest, and together they carry 5.0e-4 of the
-superficial velocity (benchmarks/steady_modes.py). Both the march and this solver resolve
-them slowly (the march at tolerance 1e-5 stops 5e-4 below the steady state); the solver
-checks k every few iterations and estimates the remaining change from the decay of its
-changes (docs/steady_solver.md).
+march by the conserved total mass; the solver starts from rho0, the right-hand side has no
+component along it, and sigma(0) = 0). The collocated lattice's high-wavenumber pressure
+modes, which the SPH gradient hardly sees, are near-null: on the SC cell at 12^3, 537 of the
+1,368 density modes have singular values below 1e-5 of the largest, and together they carry
+5.0e-4 of the superficial velocity (benchmarks/steady_modes.py). They are the modes whose
+wavenumbers lie near the zone corners, where Gamma vanishes: the lattice symbol resolves them
+away from walls, and the Krylov method does the rest. The solver checks k every few
+iterations and estimates the remaining change from the decay of its changes
+(docs/steady_solver.md).
 """
 from __future__ import annotations
 
@@ -55,6 +60,14 @@ import numpy as np
 from numba import njit
 
 from porosph.schema import ConfigError
+
+# The bound on the lattice Schur symbol at the Brillouin-zone corners, as a fraction of
+# max |Gamma|^2 (lattice_schur_symbol). On the SC cell at 12^3 (run.tolerance 1e-6, restart
+# 100) 1e-2 takes 200 iterations, 3e-2 280 and 3e-3 250; without restarts, to a relative
+# residual of 1e-8, 1e-2 takes 340, 1e-3 350 and 1e-4 540.
+SCHUR_REGULARISATION = 1e-2
+# GMRES restart length (run.steady_restart): the basis holds this many + 1 vectors.
+DEFAULT_RESTART = 100
 
 
 # --------------------------------------------------------------------------------------------
@@ -137,62 +150,154 @@ def site_laplacian(eng):
     return (sp.diags(deg * (1.0 + 1e-8) + 1e-12) - adj).tocsr()
 
 
+def lattice_schur_symbol(eng, regularisation=1e-2):
+    """The Fourier symbol of the exact inverse Schur complement of the unobstructed periodic
+    lattice, -S^-1(k) = A(k) / (m^2 g' |Gamma(k)|^2), on the rfftn grid of the particle
+    lattice (ST.n sites per axis).
+
+    On a lattice with no solid, the linearised fixed-particle equations are convolutions:
+    the viscous term (Morris et al. 1997, eq. 8) has the symbol A(k) = sum_o c_o (1 - cos k.o),
+    c_o = -m 2 mu / rho0^2 r_o^2 F_o / (r_o^2 + eta^2), and the pressure term and the
+    continuity equation (eq. 4) share the vector Gamma(k) = sum_o r_o F_o sin(k.o), with the
+    coefficients m g' (g' = d(p/rho^2)/drho at rho0, from the engine's own equation of state)
+    and m. Their Schur complement -C A^-1 G is then the scalar m^2 g' |Gamma|^2 / A. At
+    small k it tends to the Cahouet-Chabard pore-scale value c^2 / nu; at the corners of the
+    Brillouin zone, where every component of k is 0 or pi, Gamma vanishes (the SPH gradient
+    does not see a pressure that alternates between neighbouring sites): those modes are the
+    near-null ones, and the inverse is bounded there by adding ``regularisation`` max |Gamma|^2
+    to the denominator. The k = 0 entry (the pressure level, an exact null vector) is 0."""
+    ST, P, D = eng.ST, eng.P, eng.dim
+    n = [int(v) for v in ST.n[:D]]
+    ks = [2.0 * np.pi * np.fft.fftfreq(v) for v in n[:-1]] + [2.0 * np.pi * np.fft.rfftfreq(n[-1])]
+    grids = np.meshgrid(*ks, indexing="ij", sparse=True)
+    shape = tuple(g.shape[d] for d, g in enumerate(grids))
+    A = np.zeros(shape)
+    G = np.zeros((D,) + shape)
+    cv = -P.m * 2.0 * P.mu / P.rho0 ** 2 * ST.rr2 * ST.F / (ST.rr2 + P.eta2)     # > 0
+    for o in range(ST.off.shape[0]):
+        ph = sum(grids[d] * float(ST.off[o, d]) for d in range(D))
+        A += cv[o] * (1.0 - np.cos(ph))
+        s = np.sin(ph)
+        for d in range(D):
+            G[d] += (ST.r[o, d] * ST.F[o]) * s
+    g2 = np.einsum("d...,d...->...", G, G)
+    del G
+    rho0, eps = P.rho0, 1e-6 * P.rho0
+    f = lambda r: eng.module.eos_pressure(r, P.eos) / (r * r)
+    gprime = (f(rho0 + eps) - f(rho0 - eps)) / (2.0 * eps)
+    if not gprime > 0:
+        raise ConfigError("run.solver: steady needs an equation of state whose p/rho^2 grows "
+                          f"with rho at rho0 (d(p/rho^2)/drho = {gprime:.3g}); use eos: linear "
+                          "or tait")
+    # the long-wave limit of the Schur symbol from the second moments of the weights
+    # (A ~ alpha k^2, Gamma ~ gamma k): c^2 / nu for consistent SPH sums
+    alpha = float(np.sum(cv * ST.off[:, 0].astype(float) ** 2)) / 2.0
+    gamma = float(np.sum(ST.r[:, 0] * ST.F * ST.off[:, 0]))
+    s_long = P.m ** 2 * gprime * gamma ** 2 / alpha
+    with np.errstate(divide="ignore", invalid="ignore"):
+        schur = np.where(A > 0, P.m ** 2 * gprime * g2 / A, s_long)
+    sym = 1.0 / (schur + regularisation * s_long)
+    sym.flat[0] = 0.0
+    return sym, n
+
+
+class LatticeSchur:
+    """r -> the pore-scale part of -S^-1 r: the fluid residual placed on the full site lattice
+    (zero at solid sites), multiplied by :func:`lattice_schur_symbol` in Fourier space and
+    read back at the fluid sites. Exact far from walls; near them an approximation that the
+    Krylov method corrects."""
+
+    def __init__(self, eng, threads, regularisation=1e-2):
+        self.sym, self.n = lattice_schur_symbol(eng, regularisation)
+        fs = eng.ST.fsite
+        self.idx = tuple(np.ascontiguousarray(fs[:, d]) for d in range(eng.dim))
+        self.box = np.zeros(self.n)
+        self.workers = threads
+        self.nbytes = self.sym.nbytes + self.box.nbytes + 2 * self.sym.nbytes
+
+    def __call__(self, r):
+        import scipy.fft
+        self.box[...] = 0.0
+        self.box[self.idx] = r
+        axes = tuple(range(len(self.n)))
+        spec = scipy.fft.rfftn(self.box, axes=axes, workers=self.workers)
+        spec *= self.sym
+        return scipy.fft.irfftn(spec, s=self.n, axes=axes, workers=self.workers)[self.idx]
+
+
 # --------------------------------------------------------------------------------------------
-# Flexible GMRES
+# Restarted GMRES
 # --------------------------------------------------------------------------------------------
 
-class _FGMRES:
-    """Flexible GMRES(m) without restart (Saad 2003, Alg. 9.6) for J y = b, right
-    preconditioned; modified Gram-Schmidt with one reorthogonalisation. ``solution()`` forms
-    the current iterate at any step (for the physical stop criterion)."""
+class _GMRES:
+    """GMRES(m) for J x = b, right preconditioned with a fixed linear M (Saad 2003, Iterative
+    Methods for Sparse Linear Systems, 2nd ed., Alg. 6.9 and sec. 9.3.2): the residual it
+    minimises is the true one, and only the Arnoldi basis V (m + 1 vectors) is stored, so the
+    memory is bounded by the restart length. Classical Gram-Schmidt applied twice (CGS2,
+    Giraud et al. 2005, Numer. Math. 101, 87), as two matrix-vector products per pass.
+    ``solution()`` forms the current iterate at any step (for the physical stop criterion)."""
 
-    def __init__(self, matvec, precond, b, maxit):
-        self.matvec, self.precond = matvec, precond
-        self.maxit = maxit
-        self.V, self.Z = [], []              # grown one vector per step, not allocated ahead
-        self.H = np.zeros((maxit + 1, maxit))
-        self.cs = np.zeros(maxit)
-        self.sn = np.zeros(maxit)
-        self.g = np.zeros(maxit + 1)
-        self.beta = float(np.linalg.norm(b))
-        self.g[0] = self.beta
-        self.V.append(b / self.beta if self.beta > 0 else b.copy())
+    def __init__(self, matvec, precond, b, restart):
+        self.matvec, self.precond, self.b = matvec, precond, b
+        self.m = int(restart)
+        self.V = np.zeros((self.m + 1, b.size))
+        self.H = np.zeros((self.m + 1, self.m))
+        self.cs = np.zeros(self.m)
+        self.sn = np.zeros(self.m)
+        self.g = np.zeros(self.m + 1)
+        self.x = np.zeros(b.size)
+        self.bnorm = float(np.linalg.norm(b))
+        self.j = 0              # Arnoldi steps in this cycle
+        self.total = 0          # Arnoldi steps in all
+        self.res = 1.0
+        self._start(b)
+
+    def _start(self, r):
+        self.H[:] = 0.0
+        self.g[:] = 0.0
+        beta = float(np.linalg.norm(r))
+        self.g[0] = beta
+        self.V[0] = r / beta if beta > 0 else r
         self.j = 0
 
     def step(self) -> float:
-        """One Arnoldi step; returns the relative residual norm ||b - J y|| / ||b||."""
+        """One Arnoldi step; returns the relative residual norm ||b - J x|| / ||b||."""
+        if self.j == self.m:                      # restart from the current iterate
+            self.x = self.solution()
+            self._start(self.b - self.matvec(self.x))
         j, H, V = self.j, self.H, self.V
-        self.Z.append(self.precond(V[j]))
-        w = self.matvec(self.Z[j])
+        w = self.matvec(self.precond(V[j]))
         for _ in range(2):
-            for i in range(j + 1):
-                hij = float(w @ V[i])
-                H[i, j] += hij
-                w -= hij * V[i]
+            h = V[:j + 1] @ w
+            w -= h @ V[:j + 1]
+            H[:j + 1, j] += h
         H[j + 1, j] = float(np.linalg.norm(w))
-        V.append(w / H[j + 1, j] if H[j + 1, j] > 0 else w)
+        V[j + 1] = w / H[j + 1, j] if H[j + 1, j] > 0 else w
         for i in range(j):
             t = self.cs[i] * H[i, j] + self.sn[i] * H[i + 1, j]
             H[i + 1, j] = -self.sn[i] * H[i, j] + self.cs[i] * H[i + 1, j]
             H[i, j] = t
         den = math.hypot(H[j, j], H[j + 1, j])
-        self.cs[j], self.sn[j] = H[j, j] / den, H[j + 1, j] / den
+        self.cs[j], self.sn[j] = (H[j, j] / den, H[j + 1, j] / den) if den > 0 else (1.0, 0.0)
         H[j, j], H[j + 1, j] = den, 0.0
         self.g[j + 1] = -self.sn[j] * self.g[j]
         self.g[j] = self.cs[j] * self.g[j]
         self.j += 1
-        return abs(self.g[j + 1]) / self.beta if self.beta > 0 else 0.0
+        self.total += 1
+        self.res = abs(self.g[j + 1]) / self.bnorm if self.bnorm > 0 else 0.0
+        return self.res
 
     def solution(self) -> np.ndarray:
         k = self.j
         if k == 0:
-            return np.zeros(self.V[0].size)
+            return self.x.copy()
         from scipy.linalg import solve_triangular
         y = solve_triangular(self.H[:k, :k], self.g[:k])
-        out = np.zeros(self.V[0].size)
-        for zi, yi in zip(self.Z, y):
-            out += yi * zi
-        return out
+        return self.x + self.precond(y @ self.V[:k])
+
+    @property
+    def nbytes(self) -> int:
+        return self.V.nbytes + self.H.nbytes + self.x.nbytes + self.b.nbytes
 
 
 # --------------------------------------------------------------------------------------------
@@ -215,9 +320,9 @@ class SteadyReport:
     stored_bytes_per_particle: float = 0.0
 
     def describe(self) -> dict:
-        return {"method": "linearised about rest; flexible GMRES, right preconditioned by "
-                          "AMG on the viscous block and a Cahouet-Chabard Schur complement "
-                          "(porosph.solvers.steady)",
+        return {"method": "linearised about rest; restarted GMRES, right preconditioned by "
+                          "AMG on the viscous block and the lattice Schur complement with a "
+                          "Darcy term (porosph.solvers.steady)",
                 "iterations": self.iterations, "converged": self.converged,
                 "error_estimate": self.error_estimate,
                 "error_estimate_definition": "remaining relative change of k extrapolated "
@@ -238,7 +343,7 @@ class SteadySolver:
     end in, to its stop criterion) and returns a :class:`SteadyReport`."""
 
     def __init__(self, eng, plan, fluid, geometry, k_estimate, tolerance=1e-5,
-                 max_iterations=2000, check_every=10, log=None):
+                 max_iterations=2000, check_every=10, restart=DEFAULT_RESTART, log=None):
         if not eng.fixed:
             raise ConfigError("run.solver: steady needs the fixed-particle creeping mode "
                               f"(this case runs mode {plan.mode!r}); use run.solver: march")
@@ -250,6 +355,7 @@ class SteadySolver:
                               "products are differences of rate evaluations)")
         self.eng, self.plan, self.fluid, self.geometry = eng, plan, fluid, geometry
         self.tol, self.maxit, self.check = float(tolerance), int(max_iterations), int(check_every)
+        self.restart = int(restart)
         self.log = log or (lambda msg: None)
         self.k_est = float(k_estimate)       # the a-priori k (porosph.plan.scale_permeability)
 
@@ -277,39 +383,48 @@ class SteadySolver:
         nf, D = self.eng.n_fluid, self.eng.dim
         return x[:nf * D].reshape(nf, D) * self.Vs, x[nf * D:] * self.Rs
 
-    def solve(self) -> SteadyReport:
+    def _preconditioner(self, rep):
+        """M = diag(A_h^-1, S_h^-1) in the scaled unknowns, and the bytes it stores."""
+        import numba
         import pyamg
-        eng, P = self.eng, self.eng.P
-        nf, D = eng.n_fluid, eng.dim
-        rho0 = self.fluid.density
-        nu = self.fluid.nu
-        c = self.plan.sound_speed
-        self._scales()
-        rep = SteadyReport()
+        eng, D, nf = self.eng, self.eng.dim, self.eng.n_fluid
+        nu, c = self.fluid.nu, self.plan.sound_speed
         t0 = time.perf_counter()
-        Lv = viscous_operator(eng)
-        Lp = site_laplacian(eng)
-        mlv = pyamg.smoothed_aggregation_solver(Lv, symmetry="symmetric", max_coarse=500)
-        mlp = pyamg.smoothed_aggregation_solver(Lp, symmetry="symmetric", max_coarse=500)
+        mlv = pyamg.smoothed_aggregation_solver(viscous_operator(eng), symmetry="symmetric",
+                                                max_coarse=500)
+        mlp = pyamg.smoothed_aggregation_solver(site_laplacian(eng), symmetry="symmetric",
+                                                max_coarse=500)
         Mv, Mp = mlv.aspreconditioner(cycle="V"), mlp.aspreconditioner(cycle="V")
+        pore = LatticeSchur(eng, numba.get_num_threads(), SCHUR_REGULARISATION)
         rep.timings["setup_s"] = time.perf_counter() - t0
-        stored = sum(l.A.data.nbytes + l.A.indices.nbytes + l.A.indptr.nbytes
-                     for ml in (mlv, mlp) for l in ml.levels)
-        stored += sum(getattr(l, name).data.nbytes + getattr(l, name).indices.nbytes
-                      for ml in (mlv, mlp) for l in ml.levels[:-1] for name in ("P", "R")
-                      if hasattr(l, name))
-        darcy = eng.dx**2 / self.k_est
+        stored = pore.nbytes
+        for ml in (mlv, mlp):
+            for lev in ml.levels:
+                for name in ("A", "P", "R"):
+                    mat = getattr(lev, name, None)
+                    if mat is not None:
+                        stored += mat.data.nbytes + mat.indices.nbytes + mat.indptr.nbytes
+        darcy = (nu / c**2) * eng.dx**2 / self.k_est
         Vs, Rs, Fs, Cs = self.Vs, self.Rs, self.Fs, self.Cs
 
         def precond(y):
             ra = y[:nf * D].reshape(nf, D) * Fs
             rd = y[nf * D:] * Cs
-            dv = np.empty((nf, D))
+            out = np.empty(y.size)
+            dv = out[:nf * D].reshape(nf, D)
             for d in range(D):
-                dv[:, d] = -(Mv @ np.ascontiguousarray(ra[:, d]))      # A^-1 = -(-A)^-1
-            drho = -(nu / c**2) * (rd + darcy * (Mp @ rd))
-            return np.concatenate([(dv / Vs).ravel(), drho / Rs])
+                dv[:, d] = (Mv @ np.ascontiguousarray(ra[:, d])) * (-1.0 / Vs)   # A^-1 = -(-A)^-1
+            out[nf * D:] = -(pore(rd) + darcy * (Mp @ rd)) / Rs
+            return out
+        return precond, stored
 
+    def solve(self) -> SteadyReport:
+        eng = self.eng
+        nf, D = eng.n_fluid, eng.dim
+        rho0 = self.fluid.density
+        self._scales()
+        rep = SteadyReport()
+        precond, stored = self._preconditioner(rep)
         v0 = np.zeros((nf, D))
         r0 = np.full(nf, rho0)
         a, d = self._rates(v0, r0)
@@ -321,44 +436,44 @@ class SteadySolver:
             a, d = self._rates(v0 + dv, r0 + dr)
             return (self._pack(a, d) - R0) / eps
 
-        maxit = min(self.maxit, nf * (D + 1))
-        gm = _FGMRES(matvec, precond, -R0, maxit)
+        maxit = self.maxit
+        gm = _GMRES(matvec, precond, -R0, min(self.restart, maxit, nf * (D + 1)))
         ts = time.perf_counter()
-        last_k, changes, est = None, [], None
+        last_k, changes, est, below = None, [], None, 0
         mu, F = self.fluid.dynamic_viscosity, self.fluid.force_magnitude
         t_last_log = ts
-        while gm.j < maxit:
+        res = 1.0
+        while gm.total < maxit:
             res = gm.step()
-            if gm.j % self.check and res > 1e-13 and gm.j < maxit:
+            if gm.total % self.check and res > 1e-13 and gm.total < maxit:
                 continue
             x = gm.solution()
             dv, dr = self._unpack(x)
             eng.S.v[:] = dv
-            eng.S.rho[:] = r0 + dr
             k = mu / (rho0 * F) * eng.superficial_velocity()
             change = abs(k - last_k) / abs(k) if last_k is not None and k != 0 else None
             if change is not None:
                 changes.append(change)
             est = _tail_estimate(changes)
-            rec = {"iteration": gm.j, "relative_residual": res, "k": k,
-                   "relative_change": change, "error_estimate": est,
-                   "seconds": time.perf_counter() - ts}
-            rep.history.append(rec)
-            last_k = k
             now = time.perf_counter()
+            rep.history.append({"iteration": gm.total, "relative_residual": res, "k": k,
+                                "relative_change": change, "error_estimate": est,
+                                "seconds": now - ts})
+            last_k = k
             if now - t_last_log > 5.0:
                 t_last_log = now
-                self.log(f"porosph: steady iteration {gm.j} residual {res:.2e} k {k:.6g} m^2 "
-                         f"error estimate {est if est is None else f'{est:.1e}'}")
-            if (est is not None and est < self.tol) or res < 1e-13:
+                self.log(_progress(rep.history, self.tol, maxit))
+            below = below + 1 if est is not None and est < self.tol else 0
+            if below >= 2 or res < 1e-13:           # two checks in a row, or exact
                 rep.converged = True
                 break
         rep.timings["solve_s"] = time.perf_counter() - ts
-        rep.iterations = gm.j
+        rep.iterations = gm.total
         rep.residual = float(res)
         rep.error_estimate = est
-        # what the basis held: the AMG hierarchies and the two Krylov vectors per iteration
-        rep.stored_bytes_per_particle = (stored + 8 * (2 * gm.j + 1) * (D + 1) * nf) / nf
+        # what it held: the preconditioner (AMG hierarchies, the Fourier symbol and its box)
+        # and the Krylov basis (restart + 1 vectors of (d + 1) values per particle)
+        rep.stored_bytes_per_particle = (stored + gm.nbytes) / nf
         # the state left in the engine: the solution, and the residuals of the linearised
         # momentum and continuity equations it leaves (J x + R0, one more evaluation)
         x = gm.solution()
@@ -371,10 +486,27 @@ class SteadySolver:
         return rep
 
 
+def _progress(history, tol, maxit) -> str:
+    """One progress line: iteration, residual, k, error estimate and, once the estimate
+    decays, the time left at its current rate."""
+    h = history[-1]
+    est = h["error_estimate"]
+    line = (f"porosph: steady iteration {h['iteration']} residual {h['relative_residual']:.2e} "
+            f"k {h['k']:.6g} m^2 error estimate {'-' if est is None else f'{est:.1e}'}")
+    back = [e for e in history[:-1] if e["error_estimate"]]
+    if est and back and back[0]["error_estimate"] > est and est > tol:
+        b = back[0]
+        rate = math.log(b["error_estimate"] / est) / (h["iteration"] - b["iteration"])
+        left = min(math.log(est / tol) / rate, maxit - h["iteration"])
+        per_it = h["seconds"] / max(h["iteration"], 1)
+        line += f", about {left * per_it:.0f} s left"
+    return line
+
+
 def _tail_estimate(changes):
     """The remaining relative change of k, from its changes between checks: for a geometric
-    tail with ratio q (the mean ratio of the last three changes, capped at 0.95) the rest is
-    change q / (1 - q); None until there are three changes."""
+    tail with ratio q (the largest ratio of consecutive changes among the last three, capped
+    at 0.95) the rest is change q / (1 - q); None until there are three changes."""
     if len(changes) < 3:
         return None
     c = changes[-3:]

@@ -1,0 +1,148 @@
+"""The steady solver against the march as the lattice grows: iterations, wall time, memory and
+error for the SC lattice (solid fraction 0.125, Zick & Homsy 1982) and a low-porosity case
+(FCC, touching spheres), each run in a fresh process so that its peak memory is its own.
+
+    python benchmarks/steady_scaling.py [--sc 24 32 40 48 64 96] [--fcc 24 32 48]
+                                        [--march-max 40] [--only sc_64] [--fresh]
+
+Each row: the case, the solver (steady at run.tolerance 1e-5, the default, or the march to
+the same tolerance), iterations or steps, setup and solve time, the whole process's wall
+time and peak resident memory, k and its error against the reference (Zick & Homsy for SC,
+porosph's Stokes reference for FCC). The engine cache is warmed first so that no row pays for
+compilation. Results are merged into benchmarks/results/steady_scaling.json after every row
+(--fresh starts it again) and the table docs/benchmarks/steady_scaling.md is written from it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "benchmarks" / "results" / "steady_scaling.json"
+DOC = ROOT / "docs" / "benchmarks" / "steady_scaling.md"
+
+CASES = {"sc": ("sc", 0.875, "SC, solid fraction 0.125"),
+         "fcc": ("fcc", None, "FCC, touching spheres")}
+
+ONE = r'''
+import json, resource, sys, time
+t0 = time.perf_counter()
+import porosph as pph
+from porosph.analysis.references import reference_permeability
+cfg = json.loads(sys.argv[1])
+sim = pph.Simulation.from_config(cfg)
+r = sim.run(quiet=True)
+ref = reference_permeability(sim.config)
+st = r.steady or {}
+print(json.dumps({"k": r.permeability, "reference": ref[0] if ref else None,
+                  "reference_source": ref[1] if ref else None,
+                  "steps": r.steps, "iterations": st.get("iterations"),
+                  "converged": r.converged, "n_fluid": r.n_fluid,
+                  "setup_s": (st.get("timings") or {}).get("setup_s"),
+                  "solve_s": (st.get("timings") or {}).get("solve_s"),
+                  "error_estimate": st.get("error_estimate"),
+                  "momentum_residual": st.get("momentum_residual"),
+                  "stored_bytes_per_particle": st.get("stored_bytes_per_particle"),
+                  "wall_s": time.perf_counter() - t0,
+                  "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+'''
+
+
+def config(kind: str, n: int, solver: str, tol: float = 1e-5) -> dict:
+    lattice, phi, _ = CASES[kind]
+    geo = {"type": "lattice", "lattice": lattice, "cell_size": 1e-3}
+    if phi is None:
+        geo["radius_over_cell"] = {"sc": 0.5, "bcc": 3 ** 0.5 / 4, "fcc": 2 ** 0.5 / 4}[lattice]
+    else:
+        geo["porosity"] = phi
+    return {"dimension": 3, "geometry": geo, "resolution": n,
+            "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01},
+            "run": {"solver": solver, "tolerance": tol, "max_steps": 2_000_000,
+                    "steady_max_iterations": 3000}}
+
+
+def run_row(kind, n, solver):
+    p = subprocess.run([sys.executable, "-c", ONE, json.dumps(config(kind, n, solver))],
+                       capture_output=True, text=True)
+    if p.returncode:
+        raise RuntimeError(f"{kind} {n} {solver}: {p.stderr[-2000:]}")
+    row = json.loads(p.stdout.strip().splitlines()[-1])
+    row.update(case=kind, n=n, solver=solver,
+               error=row["k"] / row["reference"] - 1 if row["reference"] else None)
+    return row
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sc", type=int, nargs="*", default=[24, 32, 40, 48, 64, 96])
+    ap.add_argument("--fcc", type=int, nargs="*", default=[24, 32, 48])
+    ap.add_argument("--march-max", type=int, default=40,
+                    help="march only up to this resolution (its steps grow as N^2)")
+    ap.add_argument("--only", nargs="*", help="rows to run, e.g. sc_64 fcc_32")
+    ap.add_argument("--fresh", action="store_true", help="start the results file again")
+    a = ap.parse_args(argv)
+    import numba
+    old = {} if a.fresh or not DATA.exists() else json.loads(DATA.read_text())
+    rows = {(r["case"], r["n"], r["solver"]): r for r in old.get("rows", [])}
+    todo = [(k, n) for k, ns in (("sc", a.sc), ("fcc", a.fcc)) for n in ns]
+    if a.only:
+        todo = [(k, n) for k, n in todo if f"{k}_{n}" in a.only]
+    # warm the engine cache: no row pays for compilation
+    subprocess.run([sys.executable, "-c", ONE, json.dumps(dict(config("sc", 12, "steady"),
+                   run={"solver": "steady", "steady_max_iterations": 2}))],
+                   check=True, capture_output=True)
+    subprocess.run([sys.executable, "-c", ONE, json.dumps(dict(config("sc", 12, "march"),
+                   run={"solver": "march", "max_steps": 20}))], check=True, capture_output=True)
+    for kind, n in todo:
+        for solver in ("steady", "march"):
+            if solver == "march" and n > a.march_max:
+                continue
+            row = run_row(kind, n, solver)
+            rows[(kind, n, solver)] = row
+            print(f"{kind} {n:3d}^3 {solver:6s} its {row['iterations']} steps {row['steps']} "
+                  f"k {row['k']:.6e} error {row['error']:+.2%} wall {row['wall_s']:.1f} s "
+                  f"peak {row['peak_rss_bytes'] / 2**30:.2f} GiB", flush=True)
+            _write(sorted(rows.values(), key=lambda r: (r["case"], r["n"], r["solver"])),
+                   numba.config.NUMBA_NUM_THREADS)
+    report()
+
+
+def _write(rows, threads):
+    out = {"machine": platform.processor() or platform.machine(), "threads": threads,
+           "tolerance": 1e-5, "rows": rows}
+    DATA.parent.mkdir(parents=True, exist_ok=True)
+    tmp = DATA.with_suffix(".tmp")
+    tmp.write_text(json.dumps(out, indent=2) + "\n")
+    tmp.replace(DATA)
+
+
+def report():
+    d = json.loads(DATA.read_text())
+    lines = ["# The steady solver as the lattice grows (generated by benchmarks/steady_scaling.py)",
+             "", f"run.tolerance 1e-5 (the default) for both solvers; mirror walls, Wendland C2, "
+             f"Re = 0.01; {d['threads']} threads; each row a fresh process with a warm engine "
+             "cache (wall time includes import, geometry, setup and output; peak memory is the "
+             "process's). Error against Zick & Homsy (1982) for SC and porosph's Stokes "
+             "reference for FCC.", "",
+             "| case | N^3 | fluid particles | solver | iterations / steps | setup s | solve s "
+             "| wall s | peak GiB | stored B / particle | error |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in d["rows"]:
+        its = r["iterations"] if r["solver"] == "steady" else r["steps"]
+        f = lambda v, fmt: "" if v is None else format(v, fmt)
+        lines.append(f"| {CASES[r['case']][2]} | {r['n']} | {r['n_fluid']:,} | {r['solver']} | "
+                     f"{its:,} | {f(r['setup_s'], '.2f')} | {f(r['solve_s'], '.1f')} | "
+                     f"{r['wall_s']:.1f} | {r['peak_rss_bytes'] / 2**30:.2f} | "
+                     f"{f(r['stored_bytes_per_particle'], ',.0f')} | "
+                     f"{f(r['error'], '+.2%')} |")
+    DOC.parent.mkdir(parents=True, exist_ok=True)
+    DOC.write_text("\n".join(lines) + "\n")
+    print(f"wrote {DOC}")
+
+
+if __name__ == "__main__":
+    main()
