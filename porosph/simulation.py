@@ -202,7 +202,7 @@ class Simulation:
         eng.module.build_cells(eng.S, eng.P)
         advance = eng.chunk_function() if plan.solver == "march" else None
         if loop.step == 0:
-            eng.module.interact(eng.S, eng.P)
+            eng.interact()
         compile_s = time.perf_counter() - tc
         log(self._header(numba.get_num_threads()))
         for line in self.default_lines():

@@ -443,12 +443,15 @@ def run_chunk_fixed(nsteps, dt, S, P, ST):
     half = 0.5 * dt
     if nsteps <= 0:
         return
+    # a run-time bool, typed as the one Python passes (a literal True would be typed
+    # Literal[bool] and compile interact_fixed a second time)
+    density = nsteps > 0
     for i in prange(nf):
         for d in range(D):
             vf[i, d] += half * af[i, d]
         rhof[i] += half * drhof[i]
     for step in range(nsteps):
-        interact_fixed(S, P, ST, True)
+        interact_fixed(S, P, ST, density)
         w = half if step == nsteps - 1 else dt
         for i in prange(nf):
             for d in range(D):
@@ -533,8 +536,9 @@ FIXED_SPLIT_CHUNK = """
 def run_chunk_fixed_split(nsteps, dt, S, P, ST):
     vf, rhof, af, drhof = S.v, S.rho, S.a, S.drho
     nf = vf.shape[0]
+    density = nsteps < 0                # a run-time False (see run_chunk_fixed)
     for step in range(nsteps):
-        interact_fixed(S, P, ST, False)
+        interact_fixed(S, P, ST, density)
         for i in prange(nf):
             for d in range(D):
                 vf[i, d] += dt * af[i, d]
@@ -557,7 +561,7 @@ def interact_source(fastmath: bool, one_walk: bool, terms) -> str:
 def _solid_kernel_distances() -> str:
     return f'''
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def solid_kernel_distances(S, P, out):
     """Depth of every solid particle below the wall from kernel sums, d = kappa h (2 chi - 1),
     chi the solid share of its kernel sum (fluid at its current positions)."""
@@ -601,7 +605,7 @@ def viscous_diagonal_source(terms) -> str:
     Stormer-Verlet on a damping term). Walls with beta > 1 raise it near the wall."""
     return f'''
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def viscous_diagonal(S, P, out):
 {PROLOGUE}
     two_mu = 2.0 * P.mu

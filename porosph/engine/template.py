@@ -197,7 +197,7 @@ def wall_distance(x0, x1, x2, P):
     return d, g0, g1, g2
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def wall_distances_normals(x, P, out, normals):
     """Signed wall distance and unit normal (into the fluid) at every point of x."""
     for i in prange(x.shape[0]):
@@ -209,7 +209,7 @@ def wall_distances_normals(x, P, out, normals):
         normals[i, 2] = g2
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def fluid_wall_distances(x, P, out):
     """Signed wall distance of every fluid particle (for run checks and analysis)."""
     for i in prange(x.shape[0]):
