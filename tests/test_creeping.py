@@ -30,13 +30,15 @@ CASES = {
 }
 
 
-@settings(max_examples=6, deadline=None)
-@given(case=st.sampled_from(sorted(CASES)), seed=st.integers(0, 2**31 - 1),
-       kernel=st.sampled_from(["wendland_c2"]))
-def test_stencil_pass_equals_cell_walk(case, seed, kernel):
+# Each case compiles a stencil and a cell-walk engine: the default run checks one, -m slow all.
+@pytest.mark.parametrize("case", [c if c == "cylinder_morris" else
+                                  pytest.param(c, marks=pytest.mark.slow) for c in sorted(CASES)])
+@settings(max_examples=2, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_stencil_pass_equals_cell_walk(case, seed):
     """On the lattice, the stencil pass (per-offset kernel constants, site map) gives the
     accelerations and density rates of the cell-walk pass, walls and solid pressure included."""
-    _stencil_equals_walk(dict(CASES[case], kernel=kernel), seed)
+    _stencil_equals_walk(dict(CASES[case], kernel="wendland_c2"), seed)
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -257,7 +259,7 @@ def test_start_from_coarse_run(tmp_path):
         pph.Simulation.from_config(other).run(quiet=True, start_from=rc)
 
 
-@pytest.mark.parametrize("mode", ["creeping", "dynamic"])
+@pytest.mark.parametrize("mode", ["creeping", pytest.param("dynamic", marks=pytest.mark.slow)])
 def test_float32_storage_gives_the_float64_permeability(mode):
     """run.precision = float32 (fields stored in float32, sums in float64): the permeability
     of a cylinder array within 0.1% of the float64 run, in both step loops."""

@@ -88,11 +88,18 @@ def engine_pass(sim, x, v, rho):
     return S.a, S.drho
 
 
-@settings(max_examples=6, deadline=None)
-@given(dim=st.sampled_from([2, 3]), seed=st.integers(0, 2**31 - 1),
-       kernel=st.sampled_from(["cubic_spline", "wendland_c2"]),
-       boundary=st.sampled_from(["rigid", "morris"]))
-def test_pass_equals_brute_force_plates(dim, seed, kernel, boundary):
+# Each combination compiles an engine of its own: the default run checks the dynamic mode's
+# default components (cubic_spline, morris) in 2D and 3D, -m slow the rest.
+_PLATE_COMBOS = [pytest.param(d, k, b, marks=() if (k, b) == ("cubic_spline", "morris")
+                              else pytest.mark.slow)
+                 for d in (2, 3) for k in ("cubic_spline", "wendland_c2")
+                 for b in ("rigid", "morris")]
+
+
+@pytest.mark.parametrize("dim,kernel,boundary", _PLATE_COMBOS)
+@settings(max_examples=2, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_pass_equals_brute_force_plates(dim, kernel, boundary, seed):
     """Plates: periodic along x (and z), walls along y (non-periodic axis)."""
     sim = make_sim(dim, kernel, boundary, res=6 if dim == 3 else 10)
     rng = np.random.default_rng(seed)

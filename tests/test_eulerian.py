@@ -34,6 +34,7 @@ def test_eulerian_equals_creeping_at_low_reynolds():
     assert abs(U["eulerian"] / U["creeping"] - 1) < 1e-4, U
 
 
+@pytest.mark.slow
 def test_eulerian_matches_navier_stokes_fem_where_inertia_matters():
     """Morris (1997) cylinder lattice at Re ~ 12 (f = 1e-6 m/s^2), 40 particles across: inertia
     lowers k by 10% against Stokes flow. The eulerian run lands within 1.5% of the steady

@@ -190,6 +190,7 @@ def _acoustic_jacobian(boundary):
     return T[:, None] * J / T[None, :], nf
 
 
+@pytest.mark.slow
 def test_adjoint_solid_pressure_keeps_the_acoustics_energy_stable():
     """With the solid pressure extrapolated from the fluid (Adami et al. 2012) the pressure
     force and the continuity equation are not adjoint: p_s passes pressure from one fluid

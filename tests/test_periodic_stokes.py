@@ -84,6 +84,7 @@ def test_flux_route_returns_the_cell_mean_for_separate_spheres():
     assert b.flux_mismatch < 1e-3
 
 
+@pytest.mark.slow
 def test_consolidated_simple_cubic_against_lattice_boltzmann():
     # SC at porosity 0.25 (R/L = 0.58, overlapping): the independent LBM value of
     # benchmarks/peers/lbmpy_lattices.py (benchmarks/peers/results/lbmpy_lattices.json:
