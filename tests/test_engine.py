@@ -89,8 +89,8 @@ def engine_pass(sim, x, v, rho):
 
 
 # Each combination compiles an engine of its own: the default run checks the dynamic mode's
-# default components (cubic_spline, morris) in 2D and 3D, -m slow the rest.
-_PLATE_COMBOS = [pytest.param(d, k, b, marks=() if (k, b) == ("cubic_spline", "morris")
+# default components (cubic_spline, morris) in 2D, -m slow the rest.
+_PLATE_COMBOS = [pytest.param(d, k, b, marks=() if (d, k, b) == (2, "cubic_spline", "morris")
                               else pytest.mark.slow)
                  for d in (2, 3) for k in ("cubic_spline", "wendland_c2")
                  for b in ("rigid", "morris")]
@@ -117,8 +117,9 @@ def test_pass_equals_brute_force_plates(dim, kernel, boundary, seed):
     np.testing.assert_allclose(dr_e, dr_b, rtol=0, atol=1e-10 * np.abs(dr_b).max())
 
 
-@settings(max_examples=4, deadline=None)
-@given(dim=st.sampled_from([2, 3]), seed=st.integers(0, 2**31 - 1))
+@pytest.mark.parametrize("dim", [2, pytest.param(3, marks=pytest.mark.slow)])
+@settings(max_examples=2, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
 def test_pass_equals_brute_force_fully_periodic(dim, seed):
     """A periodic box: every axis periodic, particles near every face see their images."""
     sim = make_sim(dim, "wendland_c2" if dim == 3 else "cubic_spline", "rigid",
@@ -161,7 +162,11 @@ def test_engine_compiled_once_and_cached_module_name():
     assert res.steps == 1
     loop = sim.engine.module.run_chunk_fixed if res.mode == "creeping" else sim.engine.module.run_chunk
     assert len(loop.signatures) == 1
-    assert len(sim.engine.module.interact.signatures) == 1
+    if res.mode == "creeping":          # the stencil pass, once; the cell walk never compiled
+        assert len(sim.engine.module.interact_fixed.signatures) == 1
+        assert len(sim.engine.module.interact.signatures) == 0
+    else:
+        assert len(sim.engine.module.interact.signatures) == 1
     sim2 = make_sim(2)
     assert sim2.engine.module is sim.engine.module                     # same combination, same module
     sim3 = make_sim(2, kernel="cubic_spline")

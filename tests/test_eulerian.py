@@ -53,6 +53,7 @@ def test_eulerian_matches_navier_stokes_fem_where_inertia_matters():
     assert creeping.permeability / fem.permeability - 1 > 0.08
 
 
+@pytest.mark.slow
 def test_split_step_is_stable_where_the_one_pass_kick_is_not():
     """Fixed particles at dt c^2 / nu = 1.27 (Morris lattice at 50 across, the Morris c of
     Re ~ 2, dt at the acoustic CFL limit): the one-pass kick (forward Euler on the acoustic

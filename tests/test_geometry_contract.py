@@ -187,6 +187,7 @@ def test_particle_porosity_matches_the_exact_porosity(name):
     assert abs(phi - g.porosity) < 0.03, (phi, g.porosity)
 
 
+@pytest.mark.slow
 def test_a_voxel_geometry_runs_like_the_analytic_one():
     """The voxel plugin's cylinder array at 32 voxels (one per particle) gives the k of the
     analytic array at the same resolution within 5% (measured -4.3% at 32, -1.8% at 64: the

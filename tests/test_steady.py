@@ -36,10 +36,10 @@ def test_plates_steady_equals_marched():
 
 
 def test_cylinders_steady_equals_marched():
-    """Square array, solid fraction 0.2, 16 across: the march to 1e-8 against the steady
-    solver to 1e-8 (measured 1.9e-5 apart at 20 across)."""
-    march = _run(_cylinders(solver="march", tolerance=1e-8, max_steps=400_000))
-    steady = _run(_cylinders(solver="steady", tolerance=1e-8, steady_max_iterations=1500))
+    """Square array, solid fraction 0.2, 12 across: the march to 1e-8 against the steady
+    solver to 1e-8 (measured 2.4e-5 apart at 16 across)."""
+    march = _run(_cylinders(12, solver="march", tolerance=1e-8, max_steps=400_000))
+    steady = _run(_cylinders(12, solver="steady", tolerance=1e-8, steady_max_iterations=1500))
     assert march.converged and steady.converged
     assert steady.permeability == pytest.approx(march.permeability, rel=1e-4)
 
