@@ -3,7 +3,7 @@ porosph.resources (the estimate that `porosph run --dry-run` prints and that ref
 too large for the machine before it allocates).
 
 Each point runs in a fresh process with a warm engine cache: the case is built, prepared and
-run for a few steps (or solved by the steady solver), and the process reports its peak
+run for a few steps, and the process reports its peak
 resident set (getrusage ru_maxrss), the lattice sites of the particle box, the fluid and
 simulated solid particles and the time per fluid particle-step. The memory per lattice site
 of a family is the slope between its two largest points (the intercept, interpreter, numba and
@@ -11,6 +11,8 @@ the compiled engine, is measured by the smallest). Prints a table and writes
 benchmarks/results/resources.json.
 
     python benchmarks/resources.py            # about 10 minutes on 2 cores
+
+The steady solver's memory beyond the march's is measured by benchmarks/steady_scaling.py.
 """
 from __future__ import annotations
 
@@ -28,13 +30,12 @@ DATA = Path(__file__).resolve().parent / "results" / "resources.json"
 FAMILIES = {
     "3d_fixed": ("sc", [12, 24, 40, 56]),          # creeping, mirror walls (auto)
     "3d_dynamic": ("sc_dynamic", [12, 24, 40]),    # moving particles, morris walls (auto)
-    "3d_steady": ("sc_steady", [12, 24, 32]),      # run.solver: steady
     "2d_fixed": ("cyl", [50, 200, 400]),
     "2d_dynamic": ("cyl_dynamic", [50, 200, 400]),
     "3d_ct": ("ct", [24, 48, 64]),                 # a voxel image, one voxel per particle
 }
 # the estimate against measured peaks away from the fitted porosity (kind, N, porosity)
-CHECKS = [("sc", 40, 0.3), ("sc", 40, 0.95), ("sc_steady", 24, 0.3), ("cyl", 300, 0.9),
+CHECKS = [("sc", 40, 0.3), ("sc", 40, 0.95), ("cyl", 300, 0.9),
           ("ct", 48, 0.85)]
 # the time estimate against whole runs to steady state (kind, N, porosity)
 TIME_CHECKS = [("sc_full", 16, 0.875), ("sc_full", 24, 0.6), ("cyl_full", 50, 0.7),
@@ -49,16 +50,13 @@ def config(kind, n, tmp, porosity=None):
         cfg = config(kind[:-5] if kind == "cyl_full" else "sc", n, tmp, porosity)
         cfg["run"] = {"threads": 2, "progress_seconds": 1e9}
         return cfg
-    if kind in ("sc", "sc_dynamic", "sc_steady"):
+    if kind in ("sc", "sc_dynamic"):
         cfg = dict(base, dimension=3, resolution=n,
                    geometry={"type": "lattice", "lattice": "sc",
                              "porosity": porosity or 0.6, "cell_size": 1e-3})
         if kind == "sc_dynamic":
             cfg["fluid"] = {"body_force": [1.0, 0.0, 0.0], "reynolds": 20.0}
             cfg["run"] = dict(base["run"], mode="dynamic")
-        if kind == "sc_steady":
-            cfg["run"] = dict(base["run"], stop="steady", solver="steady",
-                              steady_max_iterations=40, tolerance=1e-12)
         return cfg
     if kind in ("cyl", "cyl_dynamic"):
         dyn = kind == "cyl_dynamic"
@@ -147,14 +145,6 @@ def main():
                      "seconds_per_particle_step_largest": c["seconds_per_particle_step"]}
         print(f"{fam}: {slope:.0f} bytes per lattice site above "
               f"{fits[fam]['base_bytes'] / 1e6:.0f} MB")
-    # the steady solver's Krylov basis: its memory beyond the march's per fluid particle and
-    # iteration (the family runs 40 iterations)
-    if "3d_steady" in fits and "3d_fixed" in fits:
-        st = sorted((r for r in rows if r["family"] == "3d_steady"), key=lambda r: r["sites"])
-        phi = st[-1]["n_fluid"] / st[-1]["sites"]
-        fits["3d_steady"]["bytes_per_fluid_iteration"] = (
-            (fits["3d_steady"]["bytes_per_site"] - fits["3d_fixed"]["bytes_per_site"])
-            / (phi * st[-1]["steps"]))
     checks = []
     print(f"{'check':<22s} {'estimate MB':>12s} {'peak MB':>9s} {'ratio':>6s}")
     for kind, n, por in CHECKS:

@@ -5,7 +5,7 @@ The estimate is a model fitted to measured whole runs (``benchmarks/resources.py
 ``benchmarks/results/resources.json``, this machine class: x86_64, 2 cores): the peak resident
 set of a run is
 
-    bytes = base + per_site * sites  (+ the steady solver's basis per fluid particle and iteration)
+    bytes = base + per_site * sites  (+ the steady solver's preconditioner and basis per fluid particle)
 
 with ``sites`` the lattice sites of the particle box: the particle build evaluates the
 geometry on all of them, the distance field is tabulated at dx/2, and the engine's
@@ -49,9 +49,12 @@ MEMORY = {
 # the signed distance), inside the fitted per-site bytes at one voxel per particle and added for
 # the voxels beyond one per particle (voxels_per_particle > 1)
 IMAGE_BYTES_PER_VOXEL = 40.0
-# run.solver: steady: its Krylov basis and preconditioner beyond the march's arrays, per fluid
-# particle and iteration (the same file, "3d_steady")
-STEADY_BYTES_PER_FLUID_ITERATION = 141.0
+# run.solver: steady, beyond the march's arrays, per fluid particle: the preconditioner with
+# the transients of its setup (AMG on the viscous operator, the Fourier symbol), the largest
+# excess of a steady run's peak memory over the march's, less the basis, in
+# benchmarks/results/steady_scaling.json (SC 24^3 to 40^3: at most 2.8 kB), and the GMRES basis,
+# min(restart, iterations) + 1 vectors of d + 1 values
+STEADY_SETUP_BYTES_PER_FLUID = 3300.0
 # seconds per fluid particle-step at 2 threads, the engine benchmark's stepping alone
 # (docs/benchmarks/engine.md: sc_40 creeping 1.33, dynamic 0.51; the Morris lattice creeping
 # 7.84, dynamic 3.30 M particle-steps/s)
@@ -158,12 +161,12 @@ def _family(mode):
     return "fixed" if mode in ("creeping", "eulerian") else "dynamic"
 
 
-def memory_bytes(dim, mode, solver, sites, n_fluid, iterations=0, image=False,
+def memory_bytes(dim, mode, solver, sites, n_fluid, basis_vectors=0, image=False,
                  voxels=0) -> float:
     base, per_site = MEMORY[(dim, _family(mode), "image" if image else "analytic")]
     b = base + per_site * sites + IMAGE_BYTES_PER_VOXEL * max(voxels - sites, 0)
     if solver == "steady":
-        b += STEADY_BYTES_PER_FLUID_ITERATION * iterations * n_fluid
+        b += (STEADY_SETUP_BYTES_PER_FLUID + 8.0 * (dim + 1) * basis_vectors) * n_fluid
     return b
 
 
@@ -209,10 +212,12 @@ def estimate(cfg, scene, lay, fluid, support) -> Estimate:
     steps, basis = expected_steps(cfg, lay, scene.geometry, fluid, plan.dt, plan.sound_speed,
                                   plan.window, dom.L)
     threads = cfg["run"]["threads"] or numba.config.NUMBA_NUM_THREADS
-    iters = cfg["run"]["steady_max_iterations"] if solver == "steady" else 0
+    run = cfg["run"]
+    vectors = min(run["steady_restart"], run["steady_max_iterations"]) + 1 \
+        if solver == "steady" else 0
     image = bool(getattr(scene.geometry, "image_resolution", False))
     voxels = int(np.prod(scene.geometry.shape)) if image else 0
-    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, iters, image, voxels)
+    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, vectors, image, voxels)
     per = SPEED[(scene.dim, _family(lay.mode))] * 2.0 / max(min(threads, 2), 1)
     if solver == "steady":
         per *= 2.5              # two rate evaluations and the preconditioner per iteration

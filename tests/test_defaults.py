@@ -77,7 +77,8 @@ def test_estimate_counts_without_building_particles():
 def test_memory_model_grows_with_the_case():
     small = resources.memory_bytes(3, "creeping", "march", 10**4, 5000)
     big = resources.memory_bytes(3, "creeping", "march", 10**6, 5 * 10**5)
-    steady = resources.memory_bytes(3, "creeping", "steady", 10**6, 5 * 10**5, iterations=400)
+    steady = resources.memory_bytes(3, "creeping", "steady", 10**6, 5 * 10**5,
+                                    basis_vectors=101)
     assert small < big < steady
 
 
@@ -132,8 +133,16 @@ def test_memory_constants_are_the_measured_fits():
         base, per_site = resources.MEMORY[key]
         assert per_site == pytest.approx(fit["bytes_per_site"], rel=0.02), fam
         assert base == pytest.approx(fit["base_bytes"], rel=0.02), fam
-    assert resources.STEADY_BYTES_PER_FLUID_ITERATION == pytest.approx(
-        data["fits"]["3d_steady"]["bytes_per_fluid_iteration"], rel=0.02)
+    # the steady solver's preconditioner and setup: at least the largest measured excess of a
+    # steady run's peak over the march's, less the basis (benchmarks/steady_scaling.py)
+    sc = json.loads((Path(__file__).parents[1] / "benchmarks" / "results"
+                     / "steady_scaling.json").read_text())["rows"]
+    peaks = {(r["case"], r["n"], r["solver"]): r for r in sc}
+    excess = [(r["peak_rss_bytes"] - peaks[(c, n, "march")]["peak_rss_bytes"]) / r["n_fluid"]
+              - 8.0 * 4 * (min(100, r["iterations"]) + 1)
+              for (c, n, s), r in peaks.items() if s == "steady" and (c, n, "march") in peaks]
+    assert excess
+    assert max(excess) <= resources.STEADY_SETUP_BYTES_PER_FLUID < 2 * max(excess)
     # the model against measured peaks away from the fitted porosity: within what the
     # refusal's factor covers
     for c in data["checks"]:
