@@ -170,9 +170,9 @@ def _run_schema() -> dict:
                         doc="march: time marching to the stop criterion; steady: the creeping "
                             "mode's equations linearised about rest and solved by "
                             "preconditioned restarted GMRES (porosph.solvers.steady, "
-                            "docs/steady_solver.md); auto: march (the steady solver does not yet "
-                            "reach the march's accuracy in less time on the measured cases, "
-                            "docs/steady_solver.md)"),
+                            "docs/steady_solver.md); auto: march (as fast or faster on 2D and small "
+                            "3D cases; the steady solver is faster from about 32^3 in 3D and at "
+                            "low porosity, docs/steady_solver.md)"),
         "steady_max_iterations": Field(int, 400, check=lambda v: 1 <= v <= 10000,
                                        allowed="in [1, 10000]",
                                        doc="the steady solver's Krylov iterations at most "
