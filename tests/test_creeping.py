@@ -41,6 +41,7 @@ def test_stencil_pass_equals_cell_walk(case, seed):
     _stencil_equals_walk(dict(CASES[case], kernel="wendland_c2"), seed)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2])
 def test_stencil_pass_equals_cell_walk_mirror_adjoint(seed):
     """The same with mirror walls and the adjoint solid pressure (the solid pass walks the

@@ -103,6 +103,7 @@ def _sc(**kw):
     return cfg
 
 
+@pytest.mark.slow
 def test_culling_leaves_permeability_unchanged():
     """Culled solid particles are beyond every fluid particle's support: same numbers."""
     a = pph.run(_sc(), quiet=True)

@@ -128,6 +128,7 @@ def test_mirror_in_eulerian_mode_matches_navier_stokes_fem():
     assert abs(res.permeability / fem.permeability - 1) < 0.015
 
 
+@pytest.mark.slow
 def test_oblique_lines_cut_the_wall_force_error_at_touching_fcc():
     """Against the continuation of the Stokes solution into the grains
     (porosph.analysis.ghost_error): at FCC touching on 16^3 most solid particles near the

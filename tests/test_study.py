@@ -110,6 +110,7 @@ main(sys.argv[1:])
 """
 
 
+@pytest.mark.slow
 def test_sigkill_midway_then_resume_equals_uninterrupted(tmp_path):
     """SIGKILL of the whole process group (driver and worker, as when a node dies) right after
     the first case is in the table: deterministic, unlike a timed kill (cases take milliseconds
