@@ -61,10 +61,10 @@ from numba import njit
 
 from porosph.schema import ConfigError
 
-# The bound on the lattice Schur symbol at the Brillouin-zone corners, as a fraction of
-# max |Gamma|^2 (lattice_schur_symbol). On the SC cell at 12^3 (run.tolerance 1e-6, restart
-# 100) 1e-2 takes 200 iterations, 3e-2 280 and 3e-3 250; without restarts, to a relative
-# residual of 1e-8, 1e-2 takes 340, 1e-3 350 and 1e-4 540.
+# The bound on the lattice Schur symbol at the Brillouin-zone corners: the fraction of the
+# long-wave Schur value added to the Schur symbol (lattice_schur_symbol). At run.tolerance
+# 1e-5, restart 100, one check below tolerance to stop: 1e-2 took 120 iterations on SC at
+# 12^3 and 110 at 24^3, 1e-3 150 and 170, 1e-4 190 and 170.
 SCHUR_REGULARISATION = 1e-2
 # GMRES restart length (run.steady_restart): the basis holds this many + 1 vectors.
 DEFAULT_RESTART = 100
@@ -150,7 +150,7 @@ def site_laplacian(eng):
     return (sp.diags(deg * (1.0 + 1e-8) + 1e-12) - adj).tocsr()
 
 
-def lattice_schur_symbol(eng, regularisation=1e-2):
+def lattice_schur_symbol(eng, regularisation=SCHUR_REGULARISATION):
     """The Fourier symbol of the exact inverse Schur complement of the unobstructed periodic
     lattice, -S^-1(k) = A(k) / (m^2 g' |Gamma(k)|^2), on the rfftn grid of the particle
     lattice (ST.n sites per axis).
@@ -164,8 +164,8 @@ def lattice_schur_symbol(eng, regularisation=1e-2):
     small k it tends to the Cahouet-Chabard pore-scale value c^2 / nu; at the corners of the
     Brillouin zone, where every component of k is 0 or pi, Gamma vanishes (the SPH gradient
     does not see a pressure that alternates between neighbouring sites): those modes are the
-    near-null ones, and the inverse is bounded there by adding ``regularisation`` max |Gamma|^2
-    to the denominator. The k = 0 entry (the pressure level, an exact null vector) is 0."""
+    near-null ones, and the inverse is bounded there by adding ``regularisation`` times the
+    long-wave Schur value to the Schur symbol. The k = 0 entry (the pressure level, an exact null vector) is 0."""
     ST, P, D = eng.ST, eng.P, eng.dim
     n = [int(v) for v in ST.n[:D]]
     ks = [2.0 * np.pi * np.fft.fftfreq(v) for v in n[:-1]] + [2.0 * np.pi * np.fft.rfftfreq(n[-1])]
@@ -207,7 +207,7 @@ class LatticeSchur:
     read back at the fluid sites. Exact far from walls; near them an approximation that the
     Krylov method corrects."""
 
-    def __init__(self, eng, threads, regularisation=1e-2):
+    def __init__(self, eng, threads, regularisation=SCHUR_REGULARISATION):
         self.sym, self.n = lattice_schur_symbol(eng, regularisation)
         fs = eng.ST.fsite
         self.idx = tuple(np.ascontiguousarray(fs[:, d]) for d in range(eng.dim))
