@@ -23,9 +23,10 @@ the true one and its memory is bounded by the restart length. Preconditioner: bl
 
     M = diag( A_h^-1 , S_h^-1 ),
 
-with A_h^-1 one V-cycle of smoothed-aggregation algebraic multigrid (pyamg; Vanek, Mandel &
-Brezina 1996) on the assembled fluid-fluid viscous operator plus the walls' exact viscous
-diagonal (each velocity component), and S_h^-1 the sum of two parts, one for each end of the
+with A_h^-1 one V-cycle of smoothed-aggregation algebraic multigrid (hierarchy from pyamg;
+Vanek, Mandel & Brezina 1996) on the assembled fluid-fluid viscous operator plus the walls'
+exact viscous diagonal, for the d velocity components at once, with Chebyshev smoothing
+(porosph.solvers.multigrid), and S_h^-1 the sum of two parts, one for each end of the
 Schur complement's spectrum (after Cahouet & Chabard 1988, Int. J. Numer. Meth. Fluids 8,
 869, in the form for a drag term):
 
@@ -36,7 +37,8 @@ lattice, sigma(k) = A(k) / (m^2 g' |Gamma(k)|^2), applied by FFT over the whole 
 (:func:`lattice_schur_symbol`). It holds the Cahouet-Chabard value nu / c^2 at small k and the
 large values the near-null pressure modes need near the Brillouin-zone corners. The Darcy
 part acts above the pore scale, where A ~ -nu / k: L_7 is the 7-point (5-point in 2D) graph
-Laplacian of the fluid sites, Neumann at the walls, inverted by one AMG V-cycle, and k_est is
+Laplacian of the fluid sites, Neumann at the walls, inverted by one V-cycle of the same kind,
+and k_est is
 the geometry's a-priori permeability.
 
 Null spaces: the constant density is an exact null vector (the pressure level, fixed in the
@@ -60,6 +62,7 @@ import numpy as np
 from numba import njit
 
 from porosph.schema import ConfigError
+from porosph.solvers.multigrid import VCycle, basis_combine, basis_dots, norm2
 
 # The bound on the lattice Schur symbol at the Brillouin-zone corners: the fraction of the
 # long-wave Schur value added to the Schur symbol (lattice_schur_symbol). At run.tolerance
@@ -234,7 +237,8 @@ class _GMRES:
     Methods for Sparse Linear Systems, 2nd ed., Alg. 6.9 and sec. 9.3.2): the residual it
     minimises is the true one, and only the Arnoldi basis V (m + 1 vectors) is stored, so the
     memory is bounded by the restart length. Classical Gram-Schmidt applied twice (CGS2,
-    Giraud et al. 2005, Numer. Math. 101, 87), as two matrix-vector products per pass.
+    Giraud et al. 2005, Numer. Math. 101, 87), its products compiled with a fixed summation
+    order (porosph.solvers.multigrid), so that BLAS threads never compete with the engine's.
     ``solution()`` forms the current iterate at any step (for the physical stop criterion)."""
 
     def __init__(self, matvec, precond, b, restart):
@@ -246,7 +250,7 @@ class _GMRES:
         self.sn = np.zeros(self.m)
         self.g = np.zeros(self.m + 1)
         self.x = np.zeros(b.size)
-        self.bnorm = float(np.linalg.norm(b))
+        self.bnorm = float(norm2(b))
         self.j = 0              # Arnoldi steps in this cycle
         self.total = 0          # Arnoldi steps in all
         self.res = 1.0
@@ -255,7 +259,7 @@ class _GMRES:
     def _start(self, r):
         self.H[:] = 0.0
         self.g[:] = 0.0
-        beta = float(np.linalg.norm(r))
+        beta = float(norm2(r))
         self.g[0] = beta
         self.V[0] = r / beta if beta > 0 else r
         self.j = 0
@@ -267,11 +271,12 @@ class _GMRES:
             self._start(self.b - self.matvec(self.x))
         j, H, V = self.j, self.H, self.V
         w = self.matvec(self.precond(V[j]))
+        h = np.empty(j + 1)
         for _ in range(2):
-            h = V[:j + 1] @ w
-            w -= h @ V[:j + 1]
+            basis_dots(V, j + 1, w, h)
+            basis_combine(V, j + 1, h, w, -1.0)
             H[:j + 1, j] += h
-        H[j + 1, j] = float(np.linalg.norm(w))
+        H[j + 1, j] = float(norm2(w))
         V[j + 1] = w / H[j + 1, j] if H[j + 1, j] > 0 else w
         for i in range(j):
             t = self.cs[i] * H[i, j] + self.sn[i] * H[i + 1, j]
@@ -293,7 +298,9 @@ class _GMRES:
             return self.x.copy()
         from scipy.linalg import solve_triangular
         y = solve_triangular(self.H[:k, :k], self.g[:k])
-        return self.x + self.precond(y @ self.V[:k])
+        z = np.zeros(self.x.size)
+        basis_combine(self.V, k, y, z, 1.0)
+        return self.x + self.precond(z)
 
     @property
     def nbytes(self) -> int:
@@ -318,6 +325,7 @@ class SteadyReport:
     history: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     stored_bytes_per_particle: float = 0.0
+    levels: dict = field(default_factory=dict)
 
     def describe(self) -> dict:
         return {"method": "linearised about rest; restarted GMRES, right preconditioned by "
@@ -333,6 +341,7 @@ class SteadyReport:
                 "continuity_residual": self.continuity_residual,
                 "continuity_residual_definition": "rms of (drho/dt) dx / (rho0 U_scale)",
                 "stored_bytes_per_particle": self.stored_bytes_per_particle,
+                "multigrid_levels": self.levels,
                 "timings": self.timings}
 
 
@@ -386,24 +395,15 @@ class SteadySolver:
     def _preconditioner(self, rep):
         """M = diag(A_h^-1, S_h^-1) in the scaled unknowns, and the bytes it stores."""
         import numba
-        import pyamg
         eng, D, nf = self.eng, self.eng.dim, self.eng.n_fluid
         nu, c = self.fluid.nu, self.plan.sound_speed
         t0 = time.perf_counter()
-        mlv = pyamg.smoothed_aggregation_solver(viscous_operator(eng), symmetry="symmetric",
-                                                max_coarse=500)
-        mlp = pyamg.smoothed_aggregation_solver(site_laplacian(eng), symmetry="symmetric",
-                                                max_coarse=500)
-        Mv, Mp = mlv.aspreconditioner(cycle="V"), mlp.aspreconditioner(cycle="V")
+        Mv = VCycle(viscous_operator(eng), D)
+        Mp = VCycle(site_laplacian(eng), 1)
         pore = LatticeSchur(eng, numba.get_num_threads(), SCHUR_REGULARISATION)
         rep.timings["setup_s"] = time.perf_counter() - t0
-        stored = pore.nbytes
-        for ml in (mlv, mlp):
-            for lev in ml.levels:
-                for name in ("A", "P", "R"):
-                    mat = getattr(lev, name, None)
-                    if mat is not None:
-                        stored += mat.data.nbytes + mat.indices.nbytes + mat.indptr.nbytes
+        rep.levels = {"velocity": Mv.sizes, "darcy": Mp.sizes}
+        stored = pore.nbytes + Mv.nbytes + Mp.nbytes
         darcy = (nu / c**2) * eng.dx**2 / self.k_est
         Vs, Rs, Fs, Cs = self.Vs, self.Rs, self.Fs, self.Cs
 
@@ -411,10 +411,8 @@ class SteadySolver:
             ra = y[:nf * D].reshape(nf, D) * Fs
             rd = y[nf * D:] * Cs
             out = np.empty(y.size)
-            dv = out[:nf * D].reshape(nf, D)
-            for d in range(D):
-                dv[:, d] = (Mv @ np.ascontiguousarray(ra[:, d])) * (-1.0 / Vs)   # A^-1 = -(-A)^-1
-            out[nf * D:] = -(pore(rd) + darcy * (Mp @ rd)) / Rs
+            out[:nf * D] = (Mv(ra) * (-1.0 / Vs)).ravel()          # A^-1 = -(-A)^-1
+            out[nf * D:] = -(pore(rd) + darcy * Mp(rd.reshape(nf, 1)).ravel()) / Rs
             return out
         return precond, stored
 

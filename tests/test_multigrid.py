@@ -1,0 +1,86 @@
+"""The steady solver's compiled parts: the multi-vector V-cycle is a good preconditioner of
+the viscous operator, acts on each vector as on that vector alone, and the Krylov products do
+not depend on the thread count."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def _viscous_operator():
+    import porosph as pph
+    from porosph.solvers.steady import viscous_operator
+    cfg = {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.2,
+                                        "cell_size": 1e-3},
+           "resolution": 40, "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01},
+           "kernel": "wendland_c2", "boundary": "mirror"}
+    sim = pph.Simulation.from_config(cfg)
+    return viscous_operator(sim.prepare())
+
+
+@pytest.fixture(scope="module")
+def operator():
+    return _viscous_operator()
+
+
+def test_vcycle_preconditions_conjugate_gradients(operator):
+    """CG to 1e-8 on the viscous operator of a cylinder array (40 across, about 1,250 fluid
+    particles): the V-cycle cuts the iterations several fold against Jacobi."""
+    import scipy.sparse.linalg as spla
+    from porosph.solvers.multigrid import VCycle
+    A = operator
+    n = A.shape[0]
+    b = np.cos(np.arange(n) * 0.37)
+    V = VCycle(A, 1)
+    counts = {}
+    for name, M in (("vcycle", spla.LinearOperator((n, n), lambda v: V(v.reshape(n, 1)).ravel())),
+                    ("jacobi", spla.LinearOperator((n, n), lambda v: v / A.diagonal()))):
+        it = [0]
+        x, info = spla.cg(A, b, M=M, rtol=1e-8, maxiter=2000,
+                          callback=lambda xk: it.__setitem__(0, it[0] + 1))
+        assert info == 0
+        assert np.linalg.norm(A @ x - b) <= 1.1e-8 * np.linalg.norm(b)
+        counts[name] = it[0]
+    assert counts["vcycle"] * 3 <= counts["jacobi"], counts
+    assert counts["vcycle"] <= 30, counts
+
+
+def test_vcycle_of_a_block_is_the_cycle_of_each_column(operator):
+    from porosph.solvers.multigrid import VCycle
+    A = operator
+    n = A.shape[0]
+    B = np.stack([np.sin(np.arange(n) * 0.1 * (c + 1)) for c in range(3)], axis=1)
+    V3, V1 = VCycle(A, 3), VCycle(A, 1)
+    X = V3(B)
+    for c in range(3):
+        assert np.array_equal(X[:, c], V1(B[:, c:c + 1])[:, 0])
+    # linear: the preconditioner GMRES needs is a fixed linear map
+    Y = V3(2.0 * B + X)
+    assert np.allclose(Y, 2.0 * X + V3(X), rtol=1e-12, atol=1e-12 * np.abs(Y).max())
+    with pytest.raises(ValueError, match="3 vectors"):
+        V3(B[:, :2])
+
+
+def test_krylov_products_do_not_depend_on_the_thread_count():
+    import numba
+    from porosph.solvers.multigrid import basis_combine, basis_dots, norm2
+    rng = np.random.default_rng(1)
+    V = rng.standard_normal((7, 10_001))
+    w = rng.standard_normal(10_001)
+    before = numba.get_num_threads()
+    got = []
+    try:
+        for t in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(t)
+            h = np.empty(7)
+            basis_dots(V, 7, w, h)
+            z = w.copy()
+            basis_combine(V, 7, h, z, -1.0)
+            got.append((h, z, norm2(z)))
+    finally:
+        numba.set_num_threads(before)
+    h, z, nz = got[0]
+    assert np.allclose(h, V @ w, rtol=1e-12)
+    assert nz == pytest.approx(np.linalg.norm(w - h @ V), rel=1e-12)
+    for h2, z2, nz2 in got[1:]:
+        assert np.array_equal(h, h2) and np.array_equal(z, z2) and nz == nz2
