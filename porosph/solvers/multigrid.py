@@ -132,7 +132,8 @@ def _dense(M, b, x):
 def _csr(M):
     M = M.tocsr()
     M.sort_indices()
-    return (M.indptr.astype(np.int64), M.indices.astype(np.int64),
+    index = np.int32 if M.nnz < 2**31 else np.int64        # 4 bytes per entry saved
+    return (M.indptr.astype(np.int64), M.indices.astype(index),
             np.ascontiguousarray(M.data, dtype=np.float64))
 
 

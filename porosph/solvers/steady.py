@@ -38,8 +38,7 @@ lattice, sigma(k) = A(k) / (m^2 g' |Gamma(k)|^2), applied by FFT over the whole 
 large values the near-null pressure modes need near the Brillouin-zone corners. The Darcy
 part acts above the pore scale, where A ~ -nu / k: L_7 is the 7-point (5-point in 2D) graph
 Laplacian of the fluid sites, Neumann at the walls, inverted by one V-cycle of the same kind,
-and k_est is
-the geometry's a-priori permeability.
+and k_est is the geometry's a-priori permeability.
 
 Null spaces: the constant density is an exact null vector (the pressure level, fixed in the
 march by the conserved total mass; the solver starts from rho0, the right-hand side has no
