@@ -170,10 +170,13 @@ def _run_schema() -> dict:
                         doc="march: time marching to the stop criterion; steady: the creeping "
                             "mode's equations linearised about rest and solved by "
                             "preconditioned restarted GMRES (porosph.solvers.steady, "
-                            "docs/steady_solver.md); auto: march (as fast or faster on 2D and small "
-                            "3D cases; the steady solver is faster from about 32^3 in 3D and at "
-                            "low porosity, docs/steady_solver.md)"),
-        "steady_max_iterations": Field(int, 400, check=lambda v: 1 <= v <= 10000,
+                            "docs/steady_solver.md); auto: steady for a creeping run to steady "
+                            "state whose march is expected to take at least 1,250 steps (where "
+                            "the steady solver is faster, docs/benchmarks/steady_scaling.md) "
+                            "and whose steady solver takes at most half the available memory; "
+                            "march otherwise (the choice and its reason are in the run header "
+                            "and summary.json plan.solver_reason)"),
+        "steady_max_iterations": Field(int, 3000, check=lambda v: 1 <= v <= 10000,
                                        allowed="in [1, 10000]",
                                        doc="the steady solver's Krylov iterations at most "
                                            "(each one rate evaluation)"),

@@ -216,6 +216,7 @@ class RunPlan:
     viscous_time: float             # l^2 / nu, s
     damping_rate: float | None      # largest viscous damping rate lambda_max, 1/s
     solver: str = "march"           # march (time marching) or steady (porosph.solvers.steady)
+    solver_reason: str = ""         # why (run.solver named, or auto's measured rule)
 
     def __getattr__(self, name):        # the layout's fields read as the plan's own
         if name == "layout":
@@ -231,11 +232,12 @@ class RunPlan:
                 "window": self.window, "chunk_steps": self.chunk_steps,
                 "reynolds_estimate": lay.reynolds_estimate,
                 "cell_reynolds_estimate": lay.cell_reynolds_estimate,
-                "damping_rate": self.damping_rate, "solver": self.solver}
+                "damping_rate": self.damping_rate, "solver": self.solver,
+                "solver_reason": self.solver_reason}
 
 
 def make_plan(lay: Layout, cfg: dict, scene, fluid, n_fluid: int, box_edges,
-              damping_rate: float | None, integrator=None) -> RunPlan:
+              damping_rate: float | None, integrator=None, steady_fits=None) -> RunPlan:
     """Sound speed, time step, step scheme, window and chunking.
 
     ``box_edges``: the periodic box's edge lengths (m); ``damping_rate``: the largest viscous
@@ -248,12 +250,14 @@ def make_plan(lay: Layout, cfg: dict, scene, fluid, n_fluid: int, box_edges,
     c = fluid.sound_speed_for(lay.velocity_scale, geo.reference_length)
     if ts["dt"] is not None:
         dt, limit = ts["dt"], "given"
+        dt_undamped = dt
     else:
         dt, limit = time_step(lay.h, c, fluid.nu, fluid.force_magnitude, ts["cfl"],
                               ts["viscous"], ts["force"])
         c = _raised_sound_speed(c, dt, limit, lay, fluid, ts)
         c, dt, limit = _balanced_pressure_relaxation(c, dt, limit, lay, geo, fluid, ts,
                                                      box_edges)
+        dt_undamped = dt
         if damping_rate is not None and damping_rate > 0:
             dt_damp = ts["damping"] / damping_rate
             if dt_damp < dt:
@@ -274,17 +278,74 @@ def make_plan(lay: Layout, cfg: dict, scene, fluid, n_fluid: int, box_edges,
                               "no split step (run_chunk_split); use split_step: off or auto")
         split_step = False
     chunk = cfg["run"]["chunk_steps"] or default_chunk(window, dt, n_fluid)
+    solver, why = choose_solver(cfg, lay, scene, fluid, n_fluid, box_edges, dt_undamped, c,
+                                window, steady_fits)
     return RunPlan(lay, c, dt, limit, split_step, window, chunk, viscous_time,
-                   damping_rate if ts["dt"] is None else None, choose_solver(cfg, lay))
+                   damping_rate if ts["dt"] is None else None, solver, why)
 
 
-def choose_solver(cfg: dict, lay: Layout) -> str:
-    """run.solver: steady solves the creeping mode's equations linearised about rest
-    (porosph.solvers.steady); auto marches (docs/steady_solver.md has the measurements
-    behind it)."""
+# the steady solver's iterations for the time estimate (docs/benchmarks/steady_scaling.md:
+# 210 to 320 on SC from 24^3 to 64^3, 820 on FCC touching at 24^3)
+STEADY_EXPECTED_ITERATIONS = 300
+
+
+def expected_steps(cfg, lay, geometry, fluid, dt, sound_speed, window, box_edges,
+                   solver="march"):
+    """Expected steps of a march (or the steady solver's iteration bound) and what they rest
+    on (porosph.resources' docs)."""
     run = cfg["run"]
-    if run["solver"] != "steady":
-        return "march"
+    if solver == "steady":
+        return (float(min(STEADY_EXPECTED_ITERATIONS, run["steady_max_iterations"])),
+                f"{STEADY_EXPECTED_ITERATIONS} steady iterations (measured 110 to 820 on the "
+                f"lattices of docs/benchmarks/steady_scaling.md), at most "
+                f"run.steady_max_iterations = {run['steady_max_iterations']}")
+    if run["stop"] == "steps":
+        return float(run["max_steps"]), "run.max_steps"
+    if run["stop"] == "end_time":
+        return min(run["end_time"] / dt, run["max_steps"]), "run.end_time / dt"
+    k = geometry.permeability_estimate()
+    phi = float(geometry.porosity) if geometry.porosity else 1.0
+    if k is None:
+        return None, "no a-priori permeability"
+    k = float(k)
+    L = float(np.max(box_edges[:lay.dim]))
+    t_v = k / (fluid.nu * phi)
+    t_p = L**2 * fluid.nu * phi / (4 * math.pi**2 * k * sound_speed**2)
+    tau = max(t_v, t_p)
+    efold = max(math.log(max(window / (tau * run["tolerance"]), math.e)), 1.0)
+    steps = max(tau * efold, 2 * window) / dt
+    return min(steps, run["max_steps"]), "a-priori relaxation time of the slowest mode"
+
+
+# run.solver: auto takes the steady solver for a creeping run to steady state whose march is
+# expected to need at least this many steps (expected_steps above, the a-priori
+# relaxation time with the time step before the walls' damping limit, so that the estimate
+# before a run and the run choose alike). One steady iteration costs about 4 to 5 march steps
+# and a solve takes 200 to 300 iterations (docs/benchmarks/steady_scaling.md: SC at 24^3, where
+# the estimate is 2,107 steps and the march took 1,513 in 13.8 s, the steady solver took
+# 14.3 s; at 32^3 and 40^3 it was 2.3 and 4.2 times faster; the estimate runs low at low
+# porosity, where the march needs many more steps than it says).
+AUTO_STEADY_MIN_STEPS = 1250.0
+# ... and whose steady solver takes at most this share of the memory the process may use.
+AUTO_STEADY_MEMORY_SHARE = 0.5
+# ... and whose walls are of a model the steady solver is validated with (tests/test_steady.py,
+# docs/benchmarks/steady_scaling.md; with morris walls the solve broke down on a cylinder array).
+AUTO_STEADY_BOUNDARIES = ("mirror",)
+
+
+def choose_solver(cfg: dict, lay: Layout, scene=None, fluid=None, n_fluid: int = 0,
+                  box_edges=None, dt: float | None = None, c: float | None = None,
+                  window: float | None = None, steady_fits=None) -> tuple[str, str]:
+    """The solver and why. run.solver: steady solves the creeping mode's equations linearised
+    about rest (porosph.solvers.steady); march steps them in time; auto takes steady where
+    the march is expected to be slower (AUTO_STEADY_MIN_STEPS) and the steady solver fits in
+    memory, and marches otherwise."""
+    run = cfg["run"]
+    if run["solver"] == "march":
+        return "march", "run.solver: march"
+    if run["solver"] == "auto":
+        return _auto_solver(cfg, lay, scene, fluid, n_fluid, box_edges, dt, c, window,
+                            steady_fits)
     if lay.mode != "creeping":
         raise ConfigError(f"run.solver: steady solves the creeping mode; this case runs "
                           f"mode {lay.mode!r}" + (" (chosen by run.mode: auto from the "
@@ -296,7 +357,39 @@ def choose_solver(cfg: dict, lay: Layout) -> str:
     if run["precision"] != "float64":
         raise ConfigError("run.solver: steady needs run.precision: float64 (its Krylov "
                           "products are differences of rate evaluations)")
-    return "steady"
+    return "steady", "run.solver: steady"
+
+
+def _auto_solver(cfg, lay, scene, fluid, n_fluid, box_edges, dt, c, window, steady_fits):
+    run = cfg["run"]
+    if lay.mode != "creeping":
+        return "march", f"auto: the steady solver solves the creeping mode only (mode {lay.mode})"
+    if run["stop"] != "steady":
+        return "march", f"auto: run.stop {run['stop']} (the steady solver finds the steady state)"
+    if run["precision"] != "float64":
+        return "march", "auto: the steady solver needs run.precision float64"
+    if run["extrapolate"]:
+        return "march", "auto: run.extrapolate is a march's (the steady solver has its own stop)"
+    walls = cfg["boundary"]["type"]
+    if walls not in AUTO_STEADY_BOUNDARIES:
+        return "march", (f"auto: boundary {walls} (the steady solver's preconditioner "
+                         "is validated with " + ", ".join(AUTO_STEADY_BOUNDARIES) + " walls)")
+    if scene is None or dt is None:
+        return "march", "auto: march"
+    steps, _ = expected_steps(cfg, lay, scene.geometry, fluid, dt, c, window, box_edges)
+    if steps is None or steps < AUTO_STEADY_MIN_STEPS:
+        est = "unknown" if steps is None else f"{steps:,.0f}"
+        return "march", (f"auto: the march is expected to take {est} steps, under "
+                         f"{AUTO_STEADY_MIN_STEPS:,.0f}, where it is as fast as the steady solver")
+    vectors = min(run["steady_restart"], run["steady_max_iterations"]) + 1
+    if steady_fits is not None:
+        ok, how = steady_fits(lay.dim, n_fluid, vectors, AUTO_STEADY_MEMORY_SHARE)
+        if not ok:
+            return "march", (f"auto: the march is expected to take {steps:,.0f} steps, but "
+                             f"{how}: more than {AUTO_STEADY_MEMORY_SHARE:.0%}")
+    return "steady", (f"auto: the march is expected to take {steps:,.0f} steps (at least "
+                      f"{AUTO_STEADY_MIN_STEPS:,.0f}): the steady solver is faster "
+                      "(docs/benchmarks/steady_scaling.md)")
 
 
 def default_chunk(window: float, dt: float, n_fluid: int) -> int:

@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from porosph.schema import ConfigError
+from porosph.plan import expected_steps  # noqa: F401  (the estimate's steps; re-exported)
 
 # Fitted by benchmarks/resources.py (benchmarks/results/resources.json, "fits"): peak bytes =
 # base + per_site * lattice sites, for (dimension, family, source); family: fixed (creeping,
@@ -161,36 +162,28 @@ def _family(mode):
     return "fixed" if mode in ("creeping", "eulerian") else "dynamic"
 
 
+def steady_bytes(dim, n_fluid, basis_vectors) -> float:
+    """The steady solver's memory beyond the march's: its preconditioner and basis."""
+    return (STEADY_SETUP_BYTES_PER_FLUID + 8.0 * (dim + 1) * basis_vectors) * n_fluid
+
+
+def steady_fits(dim, n_fluid, basis_vectors, share):
+    """Whether the steady solver's memory is at most ``share`` of what the process may still
+    take, and a sentence saying how much of what (for run.solver: auto)."""
+    need = steady_bytes(dim, n_fluid, basis_vectors)
+    avail, source = available_memory()
+    ok = avail is None or need <= share * avail
+    where = "unknown" if avail is None else f"{avail / 2**30:.1f} GiB ({source})"
+    return ok, f"the steady solver needs {need / 2**30:.1f} GiB of the {where} available"
+
+
 def memory_bytes(dim, mode, solver, sites, n_fluid, basis_vectors=0, image=False,
                  voxels=0) -> float:
     base, per_site = MEMORY[(dim, _family(mode), "image" if image else "analytic")]
     b = base + per_site * sites + IMAGE_BYTES_PER_VOXEL * max(voxels - sites, 0)
     if solver == "steady":
-        b += (STEADY_SETUP_BYTES_PER_FLUID + 8.0 * (dim + 1) * basis_vectors) * n_fluid
+        b += steady_bytes(dim, n_fluid, basis_vectors)
     return b
-
-
-def expected_steps(cfg, lay, geometry, fluid, dt, sound_speed, window, box_edges):
-    """Expected steps of a march and what they rest on (docs above)."""
-    run = cfg["run"]
-    if run["solver"] == "steady" and lay.mode == "creeping" and run["stop"] == "steady":
-        return float(run["steady_max_iterations"]), "at most run.steady_max_iterations"
-    if run["stop"] == "steps":
-        return float(run["max_steps"]), "run.max_steps"
-    if run["stop"] == "end_time":
-        return min(run["end_time"] / dt, run["max_steps"]), "run.end_time / dt"
-    k = geometry.permeability_estimate()
-    phi = float(geometry.porosity) if geometry.porosity else 1.0
-    if k is None:
-        return None, "no a-priori permeability"
-    k = float(k)
-    L = float(np.max(box_edges[:lay.dim]))
-    t_v = k / (fluid.nu * phi)
-    t_p = L**2 * fluid.nu * phi / (4 * math.pi**2 * k * sound_speed**2)
-    tau = max(t_v, t_p)
-    efold = max(math.log(max(window / (tau * run["tolerance"]), math.e)), 1.0)
-    steps = max(tau * efold, 2 * window) / dt
-    return min(steps, run["max_steps"]), "a-priori relaxation time of the slowest mode"
 
 
 def estimate(cfg, scene, lay, fluid, support) -> Estimate:
@@ -207,10 +200,11 @@ def estimate(cfg, scene, lay, fluid, support) -> Estimate:
         phi = 1.0
     phi_flow = getattr(scene.geometry, "connected_porosity", None) or phi
     n_fluid = int(round(min(phi_flow, 1.0) * cell))
-    plan = make_plan(lay, cfg, scene, fluid, max(n_fluid, 1), dom.L, None)
+    plan = make_plan(lay, cfg, scene, fluid, max(n_fluid, 1), dom.L, None,
+                     steady_fits=steady_fits)
     solver = plan.solver
     steps, basis = expected_steps(cfg, lay, scene.geometry, fluid, plan.dt, plan.sound_speed,
-                                  plan.window, dom.L)
+                                  plan.window, dom.L, solver)
     threads = cfg["run"]["threads"] or numba.config.NUMBA_NUM_THREADS
     run = cfg["run"]
     vectors = min(run["steady_restart"], run["steady_max_iterations"]) + 1 \
@@ -220,7 +214,9 @@ def estimate(cfg, scene, lay, fluid, support) -> Estimate:
     b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, vectors, image, voxels)
     per = SPEED[(scene.dim, _family(lay.mode))] * 2.0 / max(min(threads, 2), 1)
     if solver == "steady":
-        per *= 2.5              # two rate evaluations and the preconditioner per iteration
+        # one rate evaluation, the preconditioner and the Gram-Schmidt products: about 4.5
+        # march steps per iteration (SC at 32^3: 99 ms per iteration, 24 ms per step)
+        per *= 4.5
     seconds = None if steps is None else per * steps * n_fluid
     avail, source = available_memory()
     return Estimate(sites, n_fluid, sites - n_fluid, lay.mode, solver, b, avail, source,

@@ -149,7 +149,8 @@ class Simulation:
             eng = prepare(self.scene, self.particles, self.kernel, self.eos, self.boundary,
                           self.integrator, cfg, self.fluid, self.layout)
             self.plan = make_plan(self.layout, cfg, self.scene, self.fluid, eng.n_fluid, eng.L,
-                                  eng.damping_rate, self.integrator)
+                                  eng.damping_rate, self.integrator,
+                                  steady_fits=resources.steady_fits)
             eng.set_plan(self.plan, self.eos, cfg["eos"], self.fluid.density)
             self.engine = eng
         return self.engine
@@ -207,6 +208,8 @@ class Simulation:
         log(self._header(numba.get_num_threads()))
         for line in self.default_lines():
             log(line)
+        if plan.solver_reason.startswith("auto"):
+            log(f"porosph: solver {plan.solver}: {plan.solver_reason}")
         if self.estimate is not None:
             for line in self.estimate.lines():
                 log(line)

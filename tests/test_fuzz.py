@@ -325,7 +325,7 @@ def test_unreadable_config_files_are_refused(tmp_path):
     ("time_step__viscous", 1e-300, "time_step.viscous"),
     ("time_step__damping", 5e-324, "time_step.damping"),
     ("time_step__dt", 5e-324, "time_step.dt"),
-    ("run__tolerance", 5e-324, "run.tolerance"),               # resources.expected_steps
+    ("run__tolerance", 5e-324, "run.tolerance"),               # plan.expected_steps
     ("run__snapshots", [1e300], "run.snapshots"),
     ("run__end_time", 1e300, "run.end_time"),
     ("run__max_steps", 10**30, "run.max_steps"),

@@ -74,11 +74,40 @@ def test_steady_refuses(run, match):
         pph.Simulation.from_config(cfg).prepare()
 
 
-def test_auto_marches():
+def test_auto_takes_the_steady_solver_where_the_march_is_long(tmp_path):
+    """auto: the march where it is short (plates 12 across: about 500 steps expected), the
+    steady solver where it is long (cylinders 40 across: about 1,500); never for walls the
+    steady solver is not validated with, nor with a march's own extrapolation. The estimate
+    before the run and the run choose alike, and the reason is recorded."""
+    import json
+
     import porosph as pph
-    sim = pph.Simulation.from_config(_plates())
-    sim.prepare()
-    assert sim.plan.solver == "march"
+    from porosph.plan import AUTO_STEADY_MIN_STEPS
+    short = pph.Simulation.from_config(_plates())
+    short.prepare()
+    assert short.plan.solver == "march" and short.estimate.solver == "march"
+    assert short.estimate.steps < AUTO_STEADY_MIN_STEPS
+    assert "expected to take" in short.plan.solver_reason
+    long = pph.Simulation.from_config(_cylinders(40))
+    assert long.estimate.solver == "steady" and long.estimate.steps <= 300
+    res = long.run(out_dir=tmp_path, quiet=True)
+    assert long.plan.solver == "steady" and res.converged
+    plan = json.loads((tmp_path / "summary.json").read_text())["plan"]
+    assert plan["solver"] == "steady" and plan["solver_reason"].startswith("auto: the march")
+    for change in ({"boundary": "morris"}, {"run": {"extrapolate": True}}):
+        sim = pph.Simulation.from_config({**_cylinders(40), **change}, dry_run=True)
+        assert sim.estimate.solver == "march", change
+
+
+def test_a_diverging_steady_solve_stops_with_a_diagnosis():
+    """Morris walls on a cylinder array: the steady solver's preconditioner breaks down (the
+    residual grows past 10x the right-hand side's); the run stops naming the boundary and
+    what to use instead, not after its iteration cap with a meaningless k."""
+    import porosph as pph
+    cfg = dict(_cylinders(40, solver="steady"), boundary="morris")
+    cfg["geometry"] = dict(cfg["geometry"], solid_fraction=0.1)
+    with pytest.raises(pph.SimulationUnstable, match="diverged.*boundary morris.*mirror"):
+        _run(cfg)
 
 
 def test_iterations_grow_little_with_the_lattice():

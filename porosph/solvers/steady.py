@@ -61,6 +61,7 @@ import numpy as np
 from numba import njit
 
 from porosph.schema import ConfigError
+from porosph.solvers.callbacks import SimulationUnstable
 from porosph.solvers.multigrid import VCycle, basis_combine, basis_dots, norm2
 
 # The bound on the lattice Schur symbol at the Brillouin-zone corners: the fraction of the
@@ -68,6 +69,9 @@ from porosph.solvers.multigrid import VCycle, basis_combine, basis_dots, norm2
 # 1e-5, restart 100, one check below tolerance to stop: 1e-2 took 120 iterations on SC at
 # 12^3 and 110 at 24^3, 1e-3 150 and 170, 1e-4 190 and 170.
 SCHUR_REGULARISATION = 1e-2
+# A restart cycle whose true starting residual exceeds this multiple of the right-hand side's
+# norm has broken down: the solve stops as diverged.
+DIVERGED = 10.0
 # GMRES restart length (run.steady_restart): the basis holds this many + 1 vectors.
 DEFAULT_RESTART = 100
 
@@ -250,6 +254,7 @@ class _GMRES:
         self.g = np.zeros(self.m + 1)
         self.x = np.zeros(b.size)
         self.bnorm = float(norm2(b))
+        self.start_residual = 1.0
         self.j = 0              # Arnoldi steps in this cycle
         self.total = 0          # Arnoldi steps in all
         self.res = 1.0
@@ -259,6 +264,9 @@ class _GMRES:
         self.H[:] = 0.0
         self.g[:] = 0.0
         beta = float(norm2(r))
+        # the true residual where a cycle starts (the recurrence's own estimate, self.res,
+        # never grows; this one shows a breakdown)
+        self.start_residual = beta / self.bnorm if self.bnorm > 0 else 0.0
         self.g[0] = beta
         self.V[0] = r / beta if beta > 0 else r
         self.j = 0
@@ -366,6 +374,7 @@ class SteadySolver:
         self.restart = int(restart)
         self.log = log or (lambda msg: None)
         self.k_est = float(k_estimate)       # the a-priori k (porosph.plan.scale_permeability)
+        self.boundary_name = getattr(getattr(eng, "boundary", None), "name", "?")
 
     # --- scaled unknowns: x = (v / V_s, (rho - rho0) / R_s), residual (a / F_s, drho / C_s)
     def _scales(self):
@@ -442,6 +451,12 @@ class SteadySolver:
         res = 1.0
         while gm.total < maxit:
             res = gm.step()
+            if not (math.isfinite(res) and gm.start_residual < DIVERGED):
+                raise SimulationUnstable(
+                    f"the steady solver diverged: relative residual "
+                    f"{max(res, gm.start_residual):.3g} at iteration {gm.total} (boundary "
+                    f"{self.boundary_name}); its preconditioner is validated with mirror walls "
+                    "(docs/steady_solver.md); use boundary: mirror or run.solver: march")
             if gm.total % self.check and res > 1e-13 and gm.total < maxit:
                 continue
             x = gm.solution()
