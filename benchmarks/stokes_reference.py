@@ -41,14 +41,17 @@ def touching(lat):
 def points(lat):
     """Solid fractions: Zick & Homsy's SC grid (the check), the porosities of
     benchmarks/validate_lattices.py, touching and consolidated included, and those of the
-    quick-start study."""
+    quick-start study, and FCC at porosity 0.5."""
     zh = [0.027, 0.064, 0.125, 0.216, 0.343, 0.45]
     val = {"sc": [0.55, 0.657, 0.784, 0.875, 0.95], "bcc": [0.45, 0.6, 0.75, 0.875, 0.95],
            "fcc": [0.4, 0.55, 0.7, 0.85, 0.95]}
     consolidated = {"sc": [0.25, 0.1], "bcc": [0.15, 0.05], "fcc": [0.15, 0.08]}
-    # and the porosities of the quick-start study (examples/lattice_sweep.yaml)
+    # and the porosities of the quick-start study (examples/lattice_sweep.yaml), and FCC at
+    # porosity 0.5 (benchmarks/time_to_permeability.py)
     sweep = [0.55, 0.657, 0.784, 0.875]
-    cs = {round(1 - p, 10) for p in val[lat] + consolidated[lat] + sweep} | {touching(lat)}
+    extra = {"fcc": [0.5]}.get(lat, [])
+    cs = {round(1 - p, 10) for p in val[lat] + consolidated[lat] + sweep + extra} \
+        | {touching(lat)}
     if lat == "sc":
         cs |= set(zh)
     return sorted(cs)

@@ -1,143 +1,208 @@
-"""Benchmark: wall time to an SC permeability against Zick & Homsy (solid fraction 0.125),
-porosph (creeping mode, each resolution in a fresh process, the first from an empty engine
-cache so that compilation counts) against lbmpy on the same machine in the same run
-(optional: skipped with a note when lbmpy is not installed).
+"""Benchmark: wall time to 1% of the reference permeability, porosph against lbmpy in the same
+run on the same machine, on four sphere lattices: SC at solid fraction 0.125 and 0.216 and with
+touching spheres (Zick & Homsy 1982), FCC at porosity 0.5 (porosph's Stokes reference).
 
-Writes benchmarks/results/time_to_permeability.json and docs/benchmarks/time_to_k.md.
+porosph: the config a user writes (the lattice, the resolution, a body force and a target
+Reynolds number of 0.01): every component and the solver left to auto (mirror walls, Wendland
+C2, creeping mode; the steady solver where auto takes it), each resolution a fresh process
+after one warm-up run that fills the engine cache (the cold compile is reported apart).
+lbmpy: D3Q19 TRT (magic 3/16), Guo force, halfway bounce-back on the voxelised spheres
+(benchmarks/peers/lbmpy_sc.py), each resolution a fresh process whose wall time includes
+lbmpy's code generation (it has no cache across processes).
 
-    python benchmarks/time_to_permeability.py [--porosph 24 32 40] [--fast 40] [--lbmpy 32 48]
+For each code and case two times are reported, because bounce-back errors are not monotone in
+N: the fastest run within 1%, and the run at the coarsest resolution from which every finer
+measured run stays within 1%.
+
+    python benchmarks/time_to_permeability.py [--cases sc_0.125 fcc_0.5] [--porosph 16 24 32]
+                                              [--lbmpy 16 24 32 48 64]
+
+Writes benchmarks/results/time_to_permeability.json (merged after every row) and
+docs/benchmarks/time_to_k.md.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import os
+import platform
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "benchmarks"                                    # the report
+OUT = ROOT / "docs" / "benchmarks" / "time_to_k.md"
 DATA = Path(__file__).resolve().parent / "results" / "time_to_permeability.json"
+LBMPY = ROOT / "benchmarks" / "peers" / "lbmpy_sc.py"
+
+# case -> (lattice, geometry keys, label)
+CASES = {
+    "sc_0.125": ("sc", {"porosity": 0.875}, "SC, solid fraction 0.125"),
+    "sc_0.216": ("sc", {"porosity": 0.784}, "SC, solid fraction 0.216"),
+    "sc_touching": ("sc", {"radius_over_cell": 0.5}, "SC, touching spheres (0.524)"),
+    "fcc_0.5": ("fcc", {"porosity": 0.5}, "FCC, porosity 0.5"),
+}
 
 ONE = r'''
 import json, sys, time
 t0 = time.perf_counter()
 import porosph as pph
-from porosph.analysis.references import reference_permeability
-n, variant = int(sys.argv[1]), sys.argv[2]
-
-
-def case(n, **run):
-    return {"dimension": 3, "geometry": {"type": "lattice", "lattice": "sc", "porosity": 0.875,
-            "cell_size": 1e-3}, "resolution": n, "kernel": "wendland_c2",
-            "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01}, "run": run}
-
-
-run = {"extrapolate": variant != "marched"}
-coarse, steps = None, 0
-if variant == "coarse-to-fine":      # 24^3 first, interpolated onto the fine particles
-    coarse = pph.Simulation.from_config(case(24, **run)).run(quiet=True)
-    steps += coarse.steps
-sim = pph.Simulation.from_config(case(n, **run))
-r = sim.run(quiet=True, start_from=coarse)
-ref = reference_permeability(sim.config)[0]
-print(json.dumps({"peer": "porosph", "variant": variant, "n": n, "steps": steps + r.steps,
-                  "steps_fine": r.steps, "error": r.permeability / ref - 1,
-                  "error_estimate": (r.extrapolation or {}).get("error_estimate"),
-                  "k_over_d2": r.permeability / sim.scene.geometry.diameter ** 2,
+cfg = json.loads(sys.argv[1])
+sim = pph.Simulation.from_config(cfg)
+r = sim.run(quiet=True)
+print(json.dumps({"k": r.permeability, "steps": r.steps,
+                  "iterations": (r.steady or {}).get("iterations"),
+                  "solver": sim.plan.solver, "converged": r.converged, "n_fluid": r.n_fluid,
                   "compile_s": r.timings["compile_or_cache_load_s"],
-                  "wall_s": time.perf_counter() - t0, "mode": r.mode,
-                  "particles": r.n_fluid + r.n_solid}))
+                  "wall_s": time.perf_counter() - t0}))
 '''
+
+
+def config(case: str, n: int) -> dict:
+    lattice, geo, _ = CASES[case]
+    return {"dimension": 3,
+            "geometry": {"type": "lattice", "lattice": lattice, "cell_size": 1e-3, **geo},
+            "resolution": n, "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01}}
+
+
+def reference(case: str):
+    """k / L^2 of the case's reference and its source (porosph.analysis.references)."""
+    from porosph.analysis.references import reference_permeability
+    from porosph.scene import Scene
+    cfg = config(case, 16)
+    k, src = reference_permeability(cfg)
+    geo = Scene.from_config(cfg).geometry
+    return k / 1e-3 ** 2, src, float(geo.diameter) / 2 / 1e-3
+
+
+def run_porosph(case, n, env=None):
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", ONE, json.dumps(config(case, n))],
+                       capture_output=True, text=True, env=env)
+    if p.returncode:
+        raise RuntimeError(f"porosph {case} {n}: {p.stderr[-2000:]}")
+    row = json.loads(p.stdout.strip().splitlines()[-1])
+    row.update(peer="porosph", case=case, n=n, k_over_L2=row["k"] / 1e-3 ** 2,
+               process_wall_s=time.perf_counter() - t0)
+    return row
+
+
+def run_lbmpy(case, n, radius_over_cell):
+    lattice = CASES[case][0]
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, str(LBMPY), "--n", str(n), "--lattice", lattice,
+                        "--radius-over-cell", repr(radius_over_cell)],
+                       capture_output=True, text=True)
+    if p.returncode:
+        raise RuntimeError(f"lbmpy {case} {n}: {p.stderr[-2000:]}")
+    row = json.loads(p.stdout.strip().splitlines()[-1])
+    row.update(case=case, process_wall_s=time.perf_counter() - t0)
+    return row
+
+
+def time_to_1pct(rows):
+    """(fastest row within 1%, row at the coarsest N from which every finer row is within
+    1%), either None."""
+    ok = [r for r in rows if abs(r["error"]) < 0.01]
+    fastest = min(ok, key=lambda r: r["process_wall_s"]) if ok else None
+    stable = None
+    for r in sorted(rows, key=lambda r: -r["n"]):
+        if abs(r["error"]) >= 0.01:
+            break
+        stable = r
+    return fastest, stable
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--porosph", type=int, nargs="*", default=[24, 32, 40],
-                    help="resolutions marched to the steady criterion (the first compiles)")
-    ap.add_argument("--fast", type=int, nargs="*", default=[40],
-                    help="resolutions run with transient extrapolation, and coarse-to-fine "
-                         "(from 24^3) with it")
-    ap.add_argument("--lbmpy", type=int, nargs="*", default=[32, 48])
+    ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--porosph", type=int, nargs="*", default=[16, 24, 32, 40, 48])
+    ap.add_argument("--lbmpy", type=int, nargs="*", default=[16, 24, 32, 48, 64])
+    ap.add_argument("--fresh", action="store_true", help="start the results file again")
     a = ap.parse_args(argv)
-    rows = []
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, POROSPH_CACHE_DIR=cache)
-        todo = ([(n, "marched") for n in a.porosph] + [(n, v) for n in a.fast
-                for v in ("extrapolate", "coarse-to-fine")])
-        for i, (n, variant) in enumerate(todo):
-            t0 = time.perf_counter()
-            p = subprocess.run([sys.executable, "-c", ONE, str(n), variant], env=env,
-                               capture_output=True, text=True, check=True)
-            row = json.loads(p.stdout.strip().splitlines()[-1])
-            row["process_wall_s"] = time.perf_counter() - t0   # as lbmpy's: whole process
-            row["cold_cache"] = i == 0
-            rows.append(row)
-            print(row, flush=True)
-    try:
-        import lbmpy  # noqa: F401
-        have_lbmpy = True
-    except ImportError:
-        have_lbmpy = False
-    for n in (a.lbmpy if have_lbmpy else []):
-        t0 = time.perf_counter()
-        p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "peers" / "lbmpy_sc.py"),
-                            "--n", str(n)], capture_output=True, text=True, check=True)
-        row = json.loads(p.stdout.strip().splitlines()[-1])
-        row["process_wall_s"] = time.perf_counter() - t0
-        rows.append(row)
-        print(row, flush=True)
-    OUT.mkdir(parents=True, exist_ok=True)
+    old = {} if a.fresh or not DATA.exists() else json.loads(DATA.read_text())
+    rows = {(r["peer"], r["case"], r["n"]): r for r in old.get("rows", [])
+            if isinstance(old, dict)}
+    cold = old.get("cold_compile") if isinstance(old, dict) else None
+    # warm-up: the first run compiles the engine (reported apart); the rows load it
+    t0 = time.perf_counter()
+    warm = run_porosph(a.cases[0], 12)
+    cold = {"case": a.cases[0], "n": 12, "compile_s": warm["compile_s"],
+            "process_wall_s": time.perf_counter() - t0}
+    print(f"warm-up (cold engine cache or not): compile {warm['compile_s']:.1f} s", flush=True)
+    for case in a.cases:
+        ref, src, roc = reference(case)
+        for n in a.porosph:
+            row = run_porosph(case, n)
+            row["error"] = row["k_over_L2"] / ref - 1
+            rows[("porosph", case, n)] = row
+            print(f"porosph {case} {n}^3 {row['solver']} error {row['error']:+.2%} "
+                  f"wall {row['process_wall_s']:.1f} s", flush=True)
+            _write(rows, cold)
+        for n in a.lbmpy:
+            row = run_lbmpy(case, n, roc)
+            row["error"] = row["k_over_L2"] / ref - 1
+            rows[("lbmpy", case, n)] = row
+            print(f"lbmpy   {case} {n}^3 error {row['error']:+.2%} "
+                  f"wall {row['process_wall_s']:.1f} s", flush=True)
+            _write(rows, cold)
+    report()
+
+
+def _write(rows, cold):
+    out = {"machine": platform.processor() or platform.machine(), "cold_compile": cold,
+           "rows": sorted(rows.values(), key=lambda r: (r["case"], r["peer"], r["n"]))}
     DATA.parent.mkdir(parents=True, exist_ok=True)
-    DATA.write_text(json.dumps(rows, indent=2) + "\n")
-    lines = ["# Wall time to an SC permeability (generated by benchmarks/time_to_permeability.py)",
-             "", "SC lattice, solid fraction 0.125, against Zick & Homsy (1982) K = 4.292; 2 "
-             "cores, both codes in the same run. porosph: creeping mode, Wendland C2, Morris "
-             "walls, each row a fresh process (the first compiles from an empty cache; "
-             "wall time includes import and setup): marched to the steady criterion "
-             "(tolerance 1e-5 per window), with the transient extrapolation (Aitken, stopped "
-             "when its estimate is stable to the tolerance), and coarse-to-fine (a 24^3 run "
-             "with extrapolation, interpolated onto the fine particles, then the fine run "
-             "with extrapolation; steps and wall time of both). lbmpy: D3Q19 TRT (magic "
-             "3/16), Guo force, bounce-back, wall time includes code generation"
-             + ("" if have_lbmpy else " (lbmpy not installed: `pip install lbmpy pystencils`)")
-             + ".", "",
-             "| code | variant | N^3 | steps | error vs Zick & Homsy | wall s |",
-             "|---|---|---|---|---|---|"]
+    tmp = DATA.with_suffix(".tmp")
+    tmp.write_text(json.dumps(out, indent=2) + "\n")
+    tmp.replace(DATA)
+
+
+def report():
+    d = json.loads(DATA.read_text())
+    rows = d["rows"]
+    lines = ["# Wall time to 1% of the reference permeability (generated by "
+             "benchmarks/time_to_permeability.py)", "",
+             "porosph and lbmpy in the same run, 2 cores, each row a fresh process (wall time "
+             "of the whole process). porosph: the minimal config (lattice, resolution, body "
+             "force, Re = 0.01), every component and the solver left to auto (mirror walls, "
+             "Wendland C2, creeping mode, the steady solver where auto takes it), warm engine "
+             "cache" + (f" (the cold compile took {d['cold_compile']['compile_s']:.0f} s once)"
+                        if d.get("cold_compile") else "") + ". lbmpy: D3Q19 TRT (magic 3/16), "
+             "Guo force, halfway bounce-back on the voxelised spheres, stopped when U changes "
+             "by less than 1e-6 over 200 steps; its wall time includes its code generation. "
+             "References: Zick & Homsy (1982) for SC, porosph's Stokes solution for FCC "
+             "(porosph.analysis.references).", "",
+             "| case | code | N^3 | solver | steps / iterations | error | wall s |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['peer']} | {r.get('variant', '')} | {r['n']} | {r['steps']} | "
-                     f"{100 * r['error']:+.2f}% | {r.get('process_wall_s', r['wall_s']):.1f} |")
-    ok = [r for r in rows if r["peer"] == "porosph" and abs(r["error"]) < 0.01]
-    lb = [r for r in rows if r["peer"] == "lbmpy"]
-    if ok and lb:
-        wall = lambda r: r.get("process_wall_s", r["wall_s"])
-        best = min(ok, key=wall)
-        ref = max(lb, key=lambda r: r["n"])
-        lbw = ref.get("process_wall_s", ref["wall_s"])
-        gap = wall(best) / lbw
-        lines += ["", f"Fastest porosph row within 1% of Zick & Homsy: {best['variant']} at "
-                  f"{best['n']}^3, {wall(best):.1f} s; lbmpy at {ref['n']}^3 "
-                  f"({100 * ref['error']:+.2f}%): {lbw:.1f} s. Ratio porosph / lbmpy = "
-                  f"{gap:.2f}" + (" (target met)." if gap <= 1 else
-                  " (target not met).")]
-        marched = [r for r in rows if r.get("variant") == "marched"]
-        rate = lambda r: r["steps"] * r.get("particles", r["n"] ** 3) / r["wall_s"] / 1e6
-        lines += ["", "What limits porosph here: both codes' steps grow about as N^2 (explicit "
-                  "steps bound by the viscous limit; porosph "
-                  + ", ".join(f"{r['steps']} at {r['n']}^3" for r in marched) + "; lbmpy "
-                  + ", ".join(f"{r['steps']} at {r['n']}^3" for r in lb) + "), but one "
-                  "step of a particle sums over the ~110 neighbours inside the 3D Wendland "
-                  "support where a lattice Boltzmann cell streams 19 populations: "
-                  + ", ".join(f"porosph {r['n']}^3 {rate(r):.1f}" for r in marched[-1:])
-                  + ", " + ", ".join(f"lbmpy {r['n']}^3 {rate(r):.1f}" for r in lb[-1:])
-                  + " M point-steps/s including setup. Extrapolation and a coarse start cut "
-                  "the steps; an implicit or steady solve of the fixed-particle equations "
-                  "would remove their N^2 growth."]
-    (OUT / "time_to_k.md").write_text("\n".join(lines) + "\n")
+        its = (r.get("iterations") if r.get("solver") == "steady" else r["steps"])
+        lines.append(f"| {CASES[r['case']][2]} | {r['peer']} | {r['n']} | "
+                     f"{r.get('solver', '')} | {its:,} | {100 * r['error']:+.2f}% | "
+                     f"{r['process_wall_s']:.1f} |")
+    lines += ["", "## Time to 1%", "",
+              "Fastest: the quickest run within 1%. Stable: the run at the coarsest N from "
+              "which every finer measured run stays within 1%.", "",
+              "| case | porosph fastest | lbmpy fastest | ratio | porosph stable | "
+              "lbmpy stable | ratio |", "|---|---|---|---|---|---|---|"]
+    fmt = lambda r: "not reached" if r is None else f"{r['process_wall_s']:.1f} s ({r['n']}^3)"
+    ratio = lambda p, lb: "" if p is None or lb is None else \
+        f"{lb['process_wall_s'] / p['process_wall_s']:.2f}"
+    for case in CASES:
+        pr = [r for r in rows if r["case"] == case and r["peer"] == "porosph"]
+        lr = [r for r in rows if r["case"] == case and r["peer"] == "lbmpy"]
+        if not pr or not lr:
+            continue
+        (pf, ps), (lf, ls) = time_to_1pct(pr), time_to_1pct(lr)
+        lines.append(f"| {CASES[case][2]} | {fmt(pf)} | {fmt(lf)} | {ratio(pf, lf)} | "
+                     f"{fmt(ps)} | {fmt(ls)} | {ratio(ps, ls)} |")
+    lines += ["", "Ratio: lbmpy's time over porosph's (above 1: porosph first)."]
+    OUT.write_text("\n".join(lines) + "\n")
+    print(f"wrote {OUT}")
 
 
 if __name__ == "__main__":
-    main()
+    if "--report" in sys.argv:
+        report()
+    else:
+        main()

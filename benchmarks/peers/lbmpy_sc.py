@@ -9,6 +9,7 @@ Guo force model: it is too high by the force in every fluid cell (../shared/PEER
 g is subtracted before averaging; the plates check below confirms it.
 
     python benchmarks/peers/lbmpy_sc.py --n 48 [--check-plates]
+    python benchmarks/peers/lbmpy_sc.py --n 48 --lattice fcc --solid-fraction 0.5
 
 Prints one JSON line (n, steps, k/d^2, error, wall seconds with code generation).
 """
@@ -48,6 +49,48 @@ def run_to_steady(step, fluid, g, tol=1e-6, chunk=200, max_steps=200000):
             return U, steps
         last = U
     return U, steps
+
+
+# sphere centres of the unit cell (fractions of the cell edge)
+CENTRES = {"sc": [(0.5, 0.5, 0.5)],
+           "fcc": [(0.0, 0.0, 0.0), (0.0, 0.5, 0.5), (0.5, 0.0, 0.5), (0.5, 0.5, 0.0)]}
+
+
+def lattice(n, kind="sc", radius_over_cell=None, solid_fraction=None, omega=1 / 1.7):
+    """k / L^2 of an SC or FCC lattice of separate (or touching) spheres on an N^3 cell:
+    halfway bounce-back on the voxelised spheres (a voxel is solid when its centre lies
+    inside a sphere or one of its periodic images)."""
+    from lbmpy.boundaries import NoSlip
+    t0 = time.perf_counter()
+    cen = np.array(CENTRES[kind]) * n
+    if radius_over_cell is None:
+        radius_over_cell = (3 * solid_fraction / (4 * math.pi * len(cen))) ** (1 / 3)
+    a = radius_over_cell * n
+    g = 1e-6
+    step = make_step((n, n, n), (True, True, True), omega, g)
+
+    def solid(x, y, z):
+        inside = np.zeros(np.shape(x), bool)
+        for c in cen:
+            d2 = 0.0
+            for xd, cd in ((x, c[0]), (y, c[1]), (z, c[2])):
+                r = np.abs(xd - cd)
+                r = np.minimum(r, n - r)                  # the nearest periodic image
+                d2 = d2 + r * r
+            inside |= d2 < a * a
+        return inside
+    step.boundary_handling.set_boundary(NoSlip(), mask_callback=solid)
+    idx = np.arange(n) + 0.5
+    X, Y, Z = np.meshgrid(idx, idx, idx, indexing="ij")
+    fluid = ~solid(X, Y, Z)
+    U, steps = run_to_steady(step, fluid, g)
+    nu = (1 / omega - 0.5) / 3
+    k = nu * U / g
+    wall = time.perf_counter() - t0
+    return {"peer": "lbmpy", "lattice": kind, "n": n, "steps": steps,
+            "k_over_L2": k / n ** 2, "radius_over_cell": radius_over_cell,
+            "voxel_solid_fraction": float(1 - fluid.mean()), "wall_s": wall,
+            "cell_updates_per_s": n**3 * steps / wall}
 
 
 def sc(n, c=0.125, omega=1 / 1.7):
@@ -95,7 +138,14 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=48)
     ap.add_argument("--check-plates", action="store_true")
+    ap.add_argument("--lattice", choices=sorted(CENTRES),
+                    help="with --radius-over-cell or --solid-fraction: k / L^2 of that lattice")
+    ap.add_argument("--radius-over-cell", type=float)
+    ap.add_argument("--solid-fraction", type=float)
     a = ap.parse_args()
     if a.check_plates:
         print(json.dumps(plates()))
-    print(json.dumps(sc(a.n)))
+    if a.lattice:
+        print(json.dumps(lattice(a.n, a.lattice, a.radius_over_cell, a.solid_fraction)))
+    else:
+        print(json.dumps(sc(a.n)))
