@@ -124,12 +124,12 @@ def main(argv=None):
     rows = {(r["peer"], r["case"], r["n"]): r for r in old.get("rows", [])
             if isinstance(old, dict)}
     cold = old.get("cold_compile") if isinstance(old, dict) else None
-    # warm-up: the first run compiles the engine (reported apart); the rows load it
+    # warm-up: the engine cache is filled (or loaded) before the timed rows
     t0 = time.perf_counter()
     warm = run_porosph(a.cases[0], 12)
     cold = {"case": a.cases[0], "n": 12, "compile_s": warm["compile_s"],
             "process_wall_s": time.perf_counter() - t0}
-    print(f"warm-up (cold engine cache or not): compile {warm['compile_s']:.1f} s", flush=True)
+    print(f"warm-up: compile or cache load {warm['compile_s']:.1f} s", flush=True)
     for case in a.cases:
         ref, src, roc = reference(case)
         for n in a.porosph:
@@ -167,8 +167,8 @@ def report():
              "of the whole process). porosph: the minimal config (lattice, resolution, body "
              "force, Re = 0.01), every component and the solver left to auto (mirror walls, "
              "Wendland C2, creeping mode, the steady solver where auto takes it), warm engine "
-             "cache" + (f" (the cold compile took {d['cold_compile']['compile_s']:.0f} s once)"
-                        if d.get("cold_compile") else "") + ". lbmpy: D3Q19 TRT (magic 3/16), "
+             "cache (a cold start compiles for about a minute once per machine, "
+             "docs/benchmarks/engine.md). lbmpy: D3Q19 TRT (magic 3/16), "
              "Guo force, halfway bounce-back on the voxelised spheres, stopped when U changes "
              "by less than 1e-6 over 200 steps; its wall time includes its code generation. "
              "References: Zick & Homsy (1982) for SC, porosph's Stokes solution for FCC "

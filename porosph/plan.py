@@ -326,6 +326,10 @@ def expected_steps(cfg, lay, geometry, fluid, dt, sound_speed, window, box_edges
 # 14.3 s; at 32^3 and 40^3 it was 2.3 and 4.2 times faster; the estimate runs low at low
 # porosity, where the march needs many more steps than it says).
 AUTO_STEADY_MIN_STEPS = 1250.0
+# ... or that has at least this many fluid particles: the a-priori count runs 10 times low at
+# low porosity (SC with touching spheres at 40^3: 569 steps expected, 7,200 marched in 219 s;
+# docs/benchmarks/time_to_k.md), while the steady solver's iterations stay near 200 to 800.
+AUTO_STEADY_MIN_FLUID = 5000
 # ... and whose steady solver takes at most this share of the memory the process may use.
 AUTO_STEADY_MEMORY_SHARE = 0.5
 # ... and whose walls are of a model the steady solver is validated with (tests/test_steady.py,
@@ -377,18 +381,22 @@ def _auto_solver(cfg, lay, scene, fluid, n_fluid, box_edges, dt, c, window, stea
     if scene is None or dt is None:
         return "march", "auto: march"
     steps, _ = expected_steps(cfg, lay, scene.geometry, fluid, dt, c, window, box_edges)
-    if steps is None or steps < AUTO_STEADY_MIN_STEPS:
-        est = "unknown" if steps is None else f"{steps:,.0f}"
+    est = "an unknown number of" if steps is None else f"{steps:,.0f}"
+    long = steps is not None and steps >= AUTO_STEADY_MIN_STEPS
+    if not long and n_fluid < AUTO_STEADY_MIN_FLUID:
         return "march", (f"auto: the march is expected to take {est} steps, under "
-                         f"{AUTO_STEADY_MIN_STEPS:,.0f}, where it is as fast as the steady solver")
+                         f"{AUTO_STEADY_MIN_STEPS:,.0f}, with {n_fluid:,} fluid particles, "
+                         f"under {AUTO_STEADY_MIN_FLUID:,}: it is as fast as the steady solver")
+    why = (f"the march is expected to take {est} steps (at least "
+           f"{AUTO_STEADY_MIN_STEPS:,.0f})" if long else
+           f"{n_fluid:,} fluid particles (at least {AUTO_STEADY_MIN_FLUID:,})")
     vectors = min(run["steady_restart"], run["steady_max_iterations"]) + 1
     if steady_fits is not None:
         ok, how = steady_fits(lay.dim, n_fluid, vectors, AUTO_STEADY_MEMORY_SHARE)
         if not ok:
-            return "march", (f"auto: the march is expected to take {steps:,.0f} steps, but "
-                             f"{how}: more than {AUTO_STEADY_MEMORY_SHARE:.0%}")
-    return "steady", (f"auto: the march is expected to take {steps:,.0f} steps (at least "
-                      f"{AUTO_STEADY_MIN_STEPS:,.0f}): the steady solver is faster "
+            return "march", (f"auto: {why}, but {how}: more than "
+                             f"{AUTO_STEADY_MEMORY_SHARE:.0%}")
+    return "steady", (f"auto: {why}: the steady solver is faster "
                       "(docs/benchmarks/steady_scaling.md)")
 
 
