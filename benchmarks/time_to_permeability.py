@@ -196,7 +196,14 @@ def report():
         (pf, ps), (lf, ls) = time_to_1pct(pr), time_to_1pct(lr)
         lines.append(f"| {CASES[case][2]} | {fmt(pf)} | {fmt(lf)} | {ratio(pf, lf)} | "
                      f"{fmt(ps)} | {fmt(ls)} | {ratio(ps, ls)} |")
-    lines += ["", "Ratio: lbmpy's time over porosph's (above 1: porosph first)."]
+    lines += ["", "Ratio: lbmpy's time over porosph's (above 1: porosph first).", "",
+              "What limits the comparison: lbmpy runs halfway bounce-back on the voxelised "
+              "spheres, whose error is first order and changes sign with N (the staircase "
+              "of the sphere); its interpolated bounce-back (benchmarks/peers/"
+              "lbmpy_lattices.py) converges smoothly and is not in this table. Resolutions "
+              "are the listed ones only, so a run between two of them that would reach 1% "
+              "sooner is not seen. porosph's rows load a warm engine cache; lbmpy generates "
+              "and compiles its kernel in every process, a few seconds of its wall time."]
     OUT.write_text("\n".join(lines) + "\n")
     print(f"wrote {OUT}")
 
