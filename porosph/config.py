@@ -171,9 +171,10 @@ def _run_schema() -> dict:
                             "mode's equations linearised about rest and solved by "
                             "preconditioned restarted GMRES (porosph.solvers.steady, "
                             "docs/steady_solver.md); auto: steady for a creeping run to steady "
-                            "state whose march is expected to take at least 1,250 steps (where "
-                            "the steady solver is faster, docs/benchmarks/steady_scaling.md) "
-                            "and whose steady solver takes at most half the available memory; "
+                            "state with mirror walls whose march is expected to take at least "
+                            "1,250 steps or that has at least 5,000 fluid particles (where the "
+                            "steady solver is faster, docs/benchmarks/steady_scaling.md) and "
+                            "whose steady solver takes at most half the available memory; "
                             "march otherwise (the choice and its reason are in the run header "
                             "and summary.json plan.solver_reason)"),
         "steady_max_iterations": Field(int, 3000, check=lambda v: 1 <= v <= 10000,
