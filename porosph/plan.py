@@ -342,8 +342,9 @@ def choose_solver(cfg: dict, lay: Layout, scene=None, fluid=None, n_fluid: int =
                   window: float | None = None, steady_fits=None) -> tuple[str, str]:
     """The solver and why. run.solver: steady solves the creeping mode's equations linearised
     about rest (porosph.solvers.steady); march steps them in time; auto takes steady where
-    the march is expected to be slower (AUTO_STEADY_MIN_STEPS) and the steady solver fits in
-    memory, and marches otherwise."""
+    the march is expected to be slower (AUTO_STEADY_MIN_STEPS or AUTO_STEADY_MIN_FLUID) with
+    walls it is validated with, and the steady solver fits in memory (``steady_fits``,
+    porosph.resources.steady_fits), and marches otherwise."""
     run = cfg["run"]
     if run["solver"] == "march":
         return "march", "run.solver: march"
