@@ -337,9 +337,8 @@ AUTO_STEADY_MEMORY_SHARE = 0.5
 AUTO_STEADY_BOUNDARIES = ("mirror",)
 
 
-def choose_solver(cfg: dict, lay: Layout, scene=None, fluid=None, n_fluid: int = 0,
-                  box_edges=None, dt: float | None = None, c: float | None = None,
-                  window: float | None = None, steady_fits=None) -> tuple[str, str]:
+def choose_solver(cfg: dict, lay: Layout, scene, fluid, n_fluid: int, box_edges, dt: float,
+                  c: float, window: float, steady_fits=None) -> tuple[str, str]:
     """The solver and why. run.solver: steady solves the creeping mode's equations linearised
     about rest (porosph.solvers.steady); march steps them in time; auto takes steady where
     the march is expected to be slower (AUTO_STEADY_MIN_STEPS or AUTO_STEADY_MIN_FLUID) with
@@ -379,8 +378,6 @@ def _auto_solver(cfg, lay, scene, fluid, n_fluid, box_edges, dt, c, window, stea
     if walls not in AUTO_STEADY_BOUNDARIES:
         return "march", (f"auto: boundary {walls} (the steady solver's preconditioner "
                          "is validated with " + ", ".join(AUTO_STEADY_BOUNDARIES) + " walls)")
-    if scene is None or dt is None:
-        return "march", "auto: march"
     steps, _ = expected_steps(cfg, lay, scene.geometry, fluid, dt, c, window, box_edges)
     est = "an unknown number of" if steps is None else f"{steps:,.0f}"
     long = steps is not None and steps >= AUTO_STEADY_MIN_STEPS

@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from porosph.schema import ConfigError
-from porosph.plan import expected_steps  # noqa: F401  (the estimate's steps; re-exported)
+from porosph.plan import expected_steps
 
 # Fitted by benchmarks/resources.py (benchmarks/results/resources.json, "fits"): peak bytes =
 # base + per_site * lattice sites, for (dimension, family, source); family: fixed (creeping,
@@ -53,7 +53,7 @@ IMAGE_BYTES_PER_VOXEL = 40.0
 # run.solver: steady, beyond the march's arrays, per fluid particle: the preconditioner with
 # the transients of its setup (AMG on the viscous operator, the Fourier symbol), the largest
 # excess of a steady run's peak memory over the march's, less the basis, in
-# benchmarks/results/steady_scaling.json (SC 24^3 to 40^3: at most 2.8 kB), and the GMRES basis,
+# benchmarks/results/steady_scaling.json (SC 24^3 to 40^3: at most 2.7 kB), and the GMRES basis,
 # min(restart, iterations) + 1 vectors of d + 1 values
 STEADY_SETUP_BYTES_PER_FLUID = 3300.0
 # seconds per fluid particle-step at 2 threads, the engine benchmark's stepping alone

@@ -171,7 +171,8 @@ def lattice_schur_symbol(eng, regularisation=SCHUR_REGULARISATION):
     Brillouin zone, where every component of k is 0 or pi, Gamma vanishes (the SPH gradient
     does not see a pressure that alternates between neighbouring sites): those modes are the
     near-null ones, and the inverse is bounded there by adding ``regularisation`` times the
-    long-wave Schur value to the Schur symbol. The k = 0 entry (the pressure level, an exact null vector) is 0."""
+    long-wave Schur value to the Schur symbol. The k = 0 entry (the pressure level, an exact
+    null vector) is 0."""
     ST, P, D = eng.ST, eng.P, eng.dim
     n = [int(v) for v in ST.n[:D]]
     ks = [2.0 * np.pi * np.fft.fftfreq(v) for v in n[:-1]] + [2.0 * np.pi * np.fft.rfftfreq(n[-1])]
