@@ -99,15 +99,38 @@ def test_auto_takes_the_steady_solver_where_the_march_is_long(tmp_path):
         assert sim.estimate.solver == "march", change
 
 
-def test_a_diverging_steady_solve_stops_with_a_diagnosis():
-    """Morris walls on a cylinder array: the steady solver's preconditioner breaks down (the
-    residual grows past 10x the right-hand side's); the run stops naming the boundary and
-    what to use instead, not after its iteration cap with a meaningless k."""
+def test_a_diverging_steady_solve_stops_with_a_diagnosis(monkeypatch):
+    """A preconditioner that is not a fixed linear map (here one that grows tenfold at every
+    call) breaks GMRES down: the true residual at the restart grows past 10x the right-hand
+    side's, and the run stops naming the boundary and what to use instead, not after its
+    iteration cap with a meaningless k."""
     import porosph as pph
-    cfg = dict(_cylinders(40, solver="steady"), boundary="morris")
-    cfg["geometry"] = dict(cfg["geometry"], solid_fraction=0.1)
-    with pytest.raises(pph.SimulationUnstable, match="diverged.*boundary morris.*mirror"):
-        _run(cfg)
+    from porosph.solvers.steady import SteadySolver
+    fixed = SteadySolver._preconditioner
+
+    def growing(self, rep):
+        precond, stored = fixed(self, rep)
+        calls = [0]
+
+        def broken(y):
+            calls[0] += 1
+            return precond(y) * 10.0 ** calls[0]
+        return broken, stored
+    monkeypatch.setattr(SteadySolver, "_preconditioner", growing)
+    with pytest.raises(pph.SimulationUnstable, match="diverged.*boundary mirror"):
+        _run(_cylinders(16, solver="steady", steady_restart=10))
+
+
+@pytest.mark.slow
+def test_walls_other_than_mirror_reach_the_marched_k():
+    """Morris walls on cylinders 24 across (solid fraction 0.2): the steady solver reaches the
+    march's k; with the per-component pressure levels and a scale-free difference step, the
+    solve no longer breaks down on them."""
+    steady = _run(dict(_cylinders(24, solver="steady", tolerance=1e-8), boundary="morris"))
+    march = _run(dict(_cylinders(24, solver="march", tolerance=1e-8, max_steps=400_000),
+                      boundary="morris"))
+    assert steady.converged and march.converged
+    assert steady.permeability == pytest.approx(march.permeability, rel=1e-4)
 
 
 def test_iterations_grow_little_with_the_lattice():
@@ -140,3 +163,25 @@ def test_lattice_schur_symbol_limits():
     assert np.all(np.isfinite(sym)) and sym.max() < 1e4 * nu / c**2
     corner = sym[n[0] // 2, n[1] // 2]
     assert corner == pytest.approx(sym.max())        # the near-null corner is the largest
+
+
+def test_separate_channels_each_keep_their_pressure_level(tmp_path):
+    """Two square ducts along x that do not touch: each has its own constant-pressure null
+    vector. The steady solver finds two components and reaches the marched k (the Darcy part
+    of its preconditioner once amplified those levels by the inverse of its shift, and the
+    solve diverged on FiberForm at two voxels per particle)."""
+    import numpy as np
+    img = np.full((12, 12, 10), 200, np.uint8)          # (z, y, x): solid
+    img[2:6, 2:6, :] = 10                                # duct 1, 4 x 4 voxels
+    img[8:11, 7:10, :] = 10                              # duct 2, 3 x 3 voxels
+    np.save(tmp_path / "ducts.npy", img)
+
+    def case(**run):
+        return {"dimension": 3, "geometry": {"type": "ct", "path": str(tmp_path / "ducts.npy"),
+                                             "voxel_size": 1e-5, "threshold": 100},
+                "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01}, "run": run}
+    march = _run(case(solver="march", tolerance=1e-9, max_steps=200_000))
+    steady = _run(case(solver="steady", tolerance=1e-9))
+    assert march.converged and steady.converged
+    assert steady.steady["fluid_components"] == 2
+    assert steady.permeability == pytest.approx(march.permeability, rel=1e-4)

@@ -42,7 +42,8 @@ and k_est is the geometry's a-priori permeability.
 
 Null spaces: the constant density is an exact null vector (the pressure level, fixed in the
 march by the conserved total mass; the solver starts from rho0, the right-hand side has no
-component along it, and sigma(0) = 0). The collocated lattice's high-wavenumber pressure
+component along it, and sigma(0) = 0), and so is the level of each connected component of the
+pore space, which the Darcy part keeps out (:class:`ComponentLevels`). The collocated lattice's high-wavenumber pressure
 modes, which the SPH gradient hardly sees, are near-null: on the SC cell at 12^3, 537 of the
 1,368 density modes have singular values below 1e-5 of the largest, and together they carry
 5.0e-4 of the superficial velocity (benchmarks/steady_modes.py). They are the modes whose
@@ -208,6 +209,27 @@ def lattice_schur_symbol(eng, regularisation=SCHUR_REGULARISATION):
     return sym, n
 
 
+class ComponentLevels:
+    """The pressure levels of the fluid's connected components (over the site Laplacian's
+    unit offsets): each component's constant density is a null vector of the Laplacian and
+    (near-)null for the SPH pressure term, one per closed pocket or separate channel, not
+    only the global one. ``remove`` takes each component's mean out of a vector, so that the
+    Darcy part of the preconditioner never amplifies those levels by the inverse of its
+    regularising shift."""
+
+    def __init__(self, laplacian):
+        from scipy.sparse.csgraph import connected_components
+        self.count, labels = connected_components(laplacian, directed=False)
+        self.labels = labels.astype(np.int64)
+        self.size = np.bincount(self.labels, minlength=self.count).astype(float)
+
+    def remove(self, r):
+        if self.count == 1:
+            return r - r.mean()
+        mean = np.bincount(self.labels, weights=r, minlength=self.count) / self.size
+        return r - mean[self.labels]
+
+
 class LatticeSchur:
     """r -> the pore-scale part of -S^-1 r: the fluid residual placed on the full site lattice
     (zero at solid sites), multiplied by :func:`lattice_schur_symbol` in Fourier space and
@@ -334,6 +356,7 @@ class SteadyReport:
     timings: dict = field(default_factory=dict)
     stored_bytes_per_particle: float = 0.0
     levels: dict = field(default_factory=dict)
+    fluid_components: int = 1
 
     def describe(self) -> dict:
         return {"method": "linearised about rest; restarted GMRES, right preconditioned by "
@@ -350,6 +373,7 @@ class SteadyReport:
                 "continuity_residual_definition": "rms of (drho/dt) dx / (rho0 U_scale)",
                 "stored_bytes_per_particle": self.stored_bytes_per_particle,
                 "multigrid_levels": self.levels,
+                "fluid_components": self.fluid_components,
                 "timings": self.timings}
 
 
@@ -408,10 +432,13 @@ class SteadySolver:
         nu, c = self.fluid.nu, self.plan.sound_speed
         t0 = time.perf_counter()
         Mv = VCycle(viscous_operator(eng), D)
-        Mp = VCycle(site_laplacian(eng), 1)
+        L7 = site_laplacian(eng)
+        Mp = VCycle(L7, 1)
+        level = ComponentLevels(L7)
         pore = LatticeSchur(eng, numba.get_num_threads(), SCHUR_REGULARISATION)
         rep.timings["setup_s"] = time.perf_counter() - t0
         rep.levels = {"velocity": Mv.sizes, "darcy": Mp.sizes}
+        rep.fluid_components = level.count
         stored = pore.nbytes + Mv.nbytes + Mp.nbytes
         darcy = (nu / c**2) * eng.dx**2 / self.k_est
         Vs, Rs, Fs, Cs = self.Vs, self.Rs, self.Fs, self.Cs
@@ -421,7 +448,8 @@ class SteadySolver:
             rd = y[nf * D:] * Cs
             out = np.empty(y.size)
             out[:nf * D] = (Mv(ra) * (-1.0 / Vs)).ravel()          # A^-1 = -(-A)^-1
-            out[nf * D:] = -(pore(rd) + darcy * Mp(rd.reshape(nf, 1)).ravel()) / Rs
+            far = level.remove(Mp(level.remove(rd).reshape(nf, 1)).ravel())
+            out[nf * D:] = -(pore(rd) + darcy * far) / Rs
             return out
         return precond, stored
 
@@ -439,9 +467,15 @@ class SteadySolver:
         eps = 1e-3 * math.sqrt(R0.size)        # |eps z| = 1e-3 in rms (|z| = 1)
 
         def matvec(z):
-            dv, dr = self._unpack(eps * z)
+            # the step is eps / |z| along z, so that the perturbation is 1e-3 in rms whatever
+            # z's size (the density part is linear only to O(perturbation))
+            zn = float(norm2(z))
+            if zn == 0.0:
+                return np.zeros(z.size)
+            h = eps / zn
+            dv, dr = self._unpack(h * z)
             a, d = self._rates(v0 + dv, r0 + dr)
-            return (self._pack(a, d) - R0) / eps
+            return (self._pack(a, d) - R0) / h
 
         maxit = self.maxit
         gm = _GMRES(matvec, precond, -R0, min(self.restart, maxit, nf * (D + 1)))
