@@ -172,7 +172,8 @@ def _run_schema() -> dict:
                             "preconditioned restarted GMRES (porosph.solvers.steady, "
                             "docs/steady_solver.md); auto: steady for a creeping run to steady "
                             "state with mirror walls whose march is expected to take at least "
-                            "1,250 steps or that has at least 5,000 fluid particles (where the "
+                            "1,250 steps, that has at least 5,000 fluid particles or whose "
+                            "geometry is an image (where the "
                             "steady solver is faster, docs/benchmarks/steady_scaling.md) and "
                             "whose steady solver takes at most half the available memory; "
                             "march otherwise (the choice and its reason are in the run header "
@@ -240,7 +241,7 @@ def load_config(source, overrides: dict | None = None) -> dict:
     """
     if isinstance(source, (str, Path)):
         src = str(source)
-        data = load_yaml(source)
+        data = anchor_paths(load_yaml(source), Path(source).parent)
     else:
         src = None
         data = copy.deepcopy(source)
@@ -251,6 +252,18 @@ def load_config(source, overrides: dict | None = None) -> dict:
             except ConfigError as e:
                 raise ConfigError(f"{src + ': ' if src else ''}override (--set) {e}") from None
     return resolve(data, src)
+
+
+def anchor_paths(data, folder: Path):
+    """A relative ``geometry.path`` (an image) of a config read from a file is relative to
+    that file's folder, not to the working directory: a config and its image move together.
+    Absolute paths are kept."""
+    g = data.get("geometry") if isinstance(data, dict) else None
+    if isinstance(g, dict) and isinstance(g.get("path"), str) and g["path"]:
+        p = Path(g["path"]).expanduser()
+        if not p.is_absolute():
+            g["path"] = str(Path(folder) / p)
+    return data
 
 
 def set_dotted(d: dict, key: str, value):

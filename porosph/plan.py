@@ -341,8 +341,9 @@ def choose_solver(cfg: dict, lay: Layout, scene, fluid, n_fluid: int, box_edges,
                   c: float, window: float, steady_fits=None) -> tuple[str, str]:
     """The solver and why. run.solver: steady solves the creeping mode's equations linearised
     about rest (porosph.solvers.steady); march steps them in time; auto takes steady where
-    the march is expected to be slower (AUTO_STEADY_MIN_STEPS or AUTO_STEADY_MIN_FLUID) with
-    walls it is validated with, and the steady solver fits in memory (``steady_fits``,
+    the march is expected to be slower (AUTO_STEADY_MIN_STEPS or AUTO_STEADY_MIN_FLUID) or
+    the geometry is an image (whose a-priori permeability does not bound the march's steps),
+    with walls it is validated with, and the steady solver fits in memory (``steady_fits``,
     porosph.resources.steady_fits), and marches otherwise."""
     run = cfg["run"]
     if run["solver"] == "march":
@@ -381,13 +382,19 @@ def _auto_solver(cfg, lay, scene, fluid, n_fluid, box_edges, dt, c, window, stea
     steps, _ = expected_steps(cfg, lay, scene.geometry, fluid, dt, c, window, box_edges)
     est = "an unknown number of" if steps is None else f"{steps:,.0f}"
     long = steps is not None and steps >= AUTO_STEADY_MIN_STEPS
-    if not long and n_fluid < AUTO_STEADY_MIN_FLUID:
+    image = getattr(scene.geometry, "image_resolution", False)
+    if not long and n_fluid < AUTO_STEADY_MIN_FLUID and not image:
         return "march", (f"auto: the march is expected to take {est} steps, under "
                          f"{AUTO_STEADY_MIN_STEPS:,.0f}, with {n_fluid:,} fluid particles, "
                          f"under {AUTO_STEADY_MIN_FLUID:,}: it is as fast as the steady solver")
+    # an image's a-priori permeability (Kozeny-Carman from its voxel faces) does not bound
+    # the march's steps: a 16^3 tile of examples/data/pack64.tif was expected to take 849
+    # and took 17,523
     why = (f"the march is expected to take {est} steps (at least "
            f"{AUTO_STEADY_MIN_STEPS:,.0f})" if long else
-           f"{n_fluid:,} fluid particles (at least {AUTO_STEADY_MIN_FLUID:,})")
+           f"{n_fluid:,} fluid particles (at least {AUTO_STEADY_MIN_FLUID:,})" if
+           n_fluid >= AUTO_STEADY_MIN_FLUID else
+           "an image, whose a-priori permeability does not bound the march's steps")
     vectors = min(run["steady_restart"], run["steady_max_iterations"]) + 1
     if steady_fits is not None:
         ok, how = steady_fits(lay.dim, n_fluid, vectors, AUTO_STEADY_MEMORY_SHARE)

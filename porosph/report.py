@@ -153,5 +153,120 @@ def convergence(study, rows, out, spec):
     return _finish(fig, ax, out, spec, "convergence.png", legend=len(rows) <= 12)
 
 
+def _crop_of(v):
+    """A row's geometry.crop: the list itself (a case just run) or its text (results.csv)."""
+    if isinstance(v, str):
+        import yaml
+        try:
+            v = yaml.safe_load(v) if v else None
+        except yaml.YAMLError:
+            return None
+    ok = (isinstance(v, list) and len(v) == 3
+          and all(isinstance(r, list) and len(r) == 2 for r in v))
+    return v if ok else None
+
+
+def rev_table(rows):
+    """Sub-volumes grouped by their size: {edge in voxels: [rows]} (edge = the cube root of
+    the crop's voxel count; rows without a crop are the whole image and left out)."""
+    groups = {}
+    for r in rows:
+        c = _crop_of(r.get("geometry.crop"))
+        if c is None:
+            continue
+        edge = float(np.prod([b - a for a, b in c])) ** (1.0 / 3.0)
+        groups.setdefault(round(edge, 3), []).append(r)
+    return dict(sorted(groups.items()))
+
+
+def rev(study, rows, out, spec):
+    """Representative elementary volume: the diagonal of the tensor (k_xx, k_yy, k_zz, or k
+    where no tensor is solved) of each sub-volume against its edge, the mean and standard
+    deviation of the tiles of one size as an error bar, and the largest sub-volume's values as
+    lines. Needs ``geometry.crop`` swept (tiles and nested sub-volumes). Also writes rev.md:
+    per size the number of sub-volumes, the mean, the standard deviation and their ratio, and
+    the largest sub-volume's k with the spread of the next size's tiles as its error bar."""
+    groups = rev_table(rows)
+    if not groups:
+        raise ConfigError(f"{study.src or 'study'}: report type rev needs geometry.crop swept "
+                          "(sub-volumes as [[z0, z1], [y0, y1], [x0, x1]])")
+    comps = [c for c in ("k_xx", "k_yy", "k_zz")
+             if any(not math.isnan(_f(r.get(c))) for r in rows)] or ["permeability"]
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    lines = [f"# REV: {study.spec['name']}", "",
+             "k of sub-volumes (geometry.crop) against their edge (cube root of the voxel "
+             "count); the spread of the tiles of one size is their standard deviation.", "",
+             "| edge (voxels) | sub-volumes | " + " | ".join(
+                 f"{c} mean (m^2) | {c} std | {c} std / mean" for c in comps) + " |",
+             "|---|---|" + "---|---|---|" * len(comps)]
+    stats = {}
+    for i, c in enumerate(comps):
+        xs, ms, ss = [], [], []
+        for edge, rs in groups.items():
+            v = np.array([_f(r.get(c)) for r in rs])
+            v = v[np.isfinite(v)]
+            if v.size == 0:
+                continue
+            ax.scatter(np.full(v.size, edge), v, s=10, color=f"C{i}", alpha=0.5)
+            xs.append(edge)
+            ms.append(v.mean())
+            ss.append(v.std(ddof=1) if v.size > 1 else 0.0)
+            stats.setdefault(edge, {})[c] = (v.size, ms[-1], ss[-1])
+        ax.errorbar(xs, ms, yerr=ss, color=f"C{i}", marker="o", capsize=3, label=c)
+        ax.axhline(ms[-1], color=f"C{i}", ls="--", lw=0.8)
+    for edge, st in stats.items():
+        n = max(v[0] for v in st.values())
+        lines.append(f"| {edge:g} | {n} | " + " | ".join(
+            f"{st[c][1]:.4g} | {st[c][2]:.3g} | {st[c][2] / st[c][1]:.1%}" if c in st
+            else " | | " for c in comps) + " |")
+    edges = list(stats)
+    tiled = [e for e in edges[:-1] if max(v[0] for v in stats[e].values()) > 1]
+    if tiled:
+        e = tiled[-1]
+        lines += ["", f"Largest sub-volume ({edges[-1]:g} voxels): " + ", ".join(
+            f"{c} = {stats[edges[-1]][c][1]:.4g} +- {stats[e][c][2]:.2g} m^2"
+            for c in comps if c in stats[edges[-1]] and c in stats[e])
+            + f" (the error bar: the spread of the {e:g}-voxel tiles)."]
+    ax.set_xlabel("sub-volume edge (voxels)")
+    ax.set_ylabel("k (m^2)")
+    ax.set_title(study.spec["name"], fontsize=9)
+    from porosph.io import atomic_write_text
+    atomic_write_text(out / "rev.md", "\n".join(lines) + "\n")
+    return _finish(fig, ax, out, spec, "rev.png")
+
+
+def permeability_vs_key(study, rows, out, spec):
+    """k against the values of one swept key (``key``, the x axis, in the order the sweep
+    gives them), one series per value of ``group``; a sensitivity study's plot (threshold,
+    spacing, faces; ``group`` may name several keys, separated by commas). Below each point,
+    k relative to the series' first point."""
+    key, group = spec.get("key"), spec.get("group")
+    if not key:
+        raise ConfigError(f"{study.src or 'study'}: report type permeability_vs_key needs "
+                          "key: a swept key for the x axis")
+    xs = list(dict.fromkeys(str(r.get(key, "")) for r in rows))
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    gkeys = [k.strip() for k in group.split(",")] if group else []
+
+    def label(r):
+        return ", ".join(f"{k.split('.')[-1]} = {r.get(k, '')}" for k in gkeys)
+    groups = list(dict.fromkeys(label(r) for r in rows))
+    for i, g in enumerate(groups):
+        sel = {str(r.get(key, "")): _f(r["permeability"]) for r in rows if label(r) == g}
+        pos = [j for j, x in enumerate(xs) if x in sel]
+        ks = [sel[xs[j]] for j in pos]
+        ax.plot(pos, ks, "o-", color=f"C{i}", label=g or "k")
+        for j, k in zip(pos, ks):
+            ax.annotate(f"{k / ks[0] - 1:+.1%}", (j, k), textcoords="offset points",
+                        xytext=(0, -12), ha="center", fontsize=7, color=f"C{i}")
+    ax.set_xticks(range(len(xs)), xs)
+    ax.set_xlabel(key)
+    ax.set_ylabel("k (m^2)")
+    return _finish(fig, ax, out, spec, "permeability_vs_key.png")
+
+
 PLOTS = {"permeability_vs_porosity": permeability_vs_porosity,
-         "error_vs_wall_time": error_vs_wall_time, "convergence": convergence}
+         "error_vs_wall_time": error_vs_wall_time, "convergence": convergence, "rev": rev,
+         "permeability_vs_key": permeability_vs_key}

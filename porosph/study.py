@@ -36,7 +36,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from porosph.config import ConfigError, Field, load_yaml, resolve, set_dotted, validate_mapping
+from porosph.config import (ConfigError, Field, anchor_paths, load_yaml, resolve, set_dotted,
+                            validate_mapping)
 from porosph.schema import _fail, short_repr
 
 
@@ -79,6 +80,8 @@ def report_schema() -> dict:
     from porosph.report import PLOTS
     return {"type": Field(str, choices=tuple(PLOTS), doc="the plot"),
             "group": Field((str, type(None)), None, doc="a swept key: one series per value"),
+            "key": Field((str, type(None)), None,
+                         doc="permeability_vs_key: the swept key on the x axis"),
             "file": Field(str, "", check=_file_name, allowed="a file name (no folder)",
                           doc="the image file in the output folder; default: the plot's name")}
 
@@ -120,9 +123,11 @@ class Study:
             if not p.is_absolute() and base_dir is not None:
                 p = base_dir / p
             try:
-                base = load_yaml(p)
+                base = anchor_paths(load_yaml(p), p.parent)
             except ConfigError as e:
                 raise ConfigError(f"{src + ': ' if src else ''}base = {base!r}: {e}") from None
+        elif base_dir is not None:
+            base = anchor_paths(copy.deepcopy(base), base_dir)
         self.base = base
         self.cases = self._expand()
 

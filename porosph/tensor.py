@@ -82,5 +82,6 @@ def solve(config, out_dir=None, overrides=None, resume=False, quiet=False,
 
 def _brief(r: Result) -> dict:
     return {"permeability": r.permeability, "superficial_velocity": r.superficial_velocity_vector,
-            "steps": r.steps, "converged": r.converged, "reynolds": r.reynolds,
+            "steps": r.steps, "iterations": (r.steady or {}).get("iterations"),
+            "converged": r.converged, "reynolds": r.reynolds,
             "wall_seconds": r.wall_seconds}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -15,7 +16,10 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 # reduced resolution per example, and the error against its reference it must stay within
 # there (measured at these resolutions: poiseuille +3.4%, lattices within 16%, cylinders 5%)
 REDUCED = {"poiseuille.yaml": (12, 0.05), "lattice_sweep.yaml": (10, 0.25),
-           "cylinder_sweep.yaml": (16, 0.10)}
+           "cylinder_sweep.yaml": (16, 0.10),
+           # ct examples: two voxels per particle (voxels_per_particle, not resolution)
+           "ct_tensor.yaml": (2, 0.35), "ct_rev.yaml": (1, None),
+           "ct_sensitivity.yaml": (1, None)}
 
 
 def test_every_example_is_covered():
@@ -48,3 +52,57 @@ def test_study_example(name, tmp_path):
     assert max(abs(e) for e in errors) < tol, errors
     for plot in spec.get("report", []):
         assert list((tmp_path / "study").glob("*.png")), plot
+
+
+def test_ct_tensor_example():
+    """The scanned pack at two voxels per particle: a converged, nearly symmetric tensor whose
+    diagonal is within 35% of lbmpy's on the binary pack it was scanned from, at one voxel per
+    lattice site (benchmarks/results/validate_ct_pack.json; coarsening costs about a third)."""
+    import json
+    vpp, tol = REDUCED["ct_tensor.yaml"]
+    r = pph.run(EXAMPLES / "ct_tensor.yaml", overrides={"geometry.voxels_per_particle": vpp},
+                quiet=True)
+    K = np.array(r.tensor["permeability_tensor"])
+    assert r.converged and r.tensor["tensor_symmetry_error"] < 0.05
+    data = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "validate_ct_pack.json"
+    lb = np.array(json.loads(data.read_text())["rows"]["pack"]["lbmpy_tensor"])
+    assert np.all(np.abs(np.diag(K) / np.diag(lb) - 1) < tol), (np.diag(K), np.diag(lb))
+
+
+def test_ct_rev_example(tmp_path):
+    """The REV study, small: a 32^3 corner of the image as the whole and two of its 16^3 tiles
+    (periodic, one voxel per particle): rev.md and rev.png written, the two sizes grouped, and
+    the whole's k between a third and three times the tiles' mean."""
+    from porosph.report import rev_table
+    spec = yaml.safe_load((EXAMPLES / "ct_rev.yaml").read_text())
+    spec["sweep"]["zip"]["geometry.crop"] = [[[0, 32]] * 3, [[0, 16], [0, 16], [0, 16]],
+                                             [[0, 16], [0, 16], [16, 32]]]
+    spec["sweep"]["product"]["geometry.mirror"] = [None]
+    spec["executor"] = {"workers": 1, "threads": "auto"}
+    rows = Study(spec, src=str(EXAMPLES / "ct_rev.yaml"), base_dir=EXAMPLES).run(
+        tmp_path / "rev", quiet=True)
+    assert all(r["converged"] in (True, "True") for r in rows)
+    groups = rev_table(rows)
+    assert sorted(groups) == [16.0, 32.0] and len(groups[16.0]) == 2
+    whole = float(groups[32.0][0]["permeability"])
+    tiles = np.mean([float(r["permeability"]) for r in groups[16.0]])
+    assert 1 / 3 < whole / tiles < 3.0
+    assert (tmp_path / "rev" / "rev.png").exists()
+    assert "Largest sub-volume" in (tmp_path / "rev" / "rev.md").read_text()
+
+
+def test_ct_sensitivity_example(tmp_path):
+    """The sensitivity study at two thresholds on a 24^3 corner: grey >= threshold is solid,
+    so the lower threshold makes more solid, a lower porosity and a lower k."""
+    spec = yaml.safe_load((EXAMPLES / "ct_sensitivity.yaml").read_text())
+    spec["sweep"]["product"].update({"geometry.threshold": [118, 138],
+                                     "geometry.voxels_per_particle": [1],
+                                     "geometry.mirror": [None],
+                                     "geometry.crop": [[[0, 24]] * 3]})
+    spec["executor"] = {"workers": 1, "threads": "auto"}
+    rows = Study(spec, src=str(EXAMPLES / "ct_sensitivity.yaml"), base_dir=EXAMPLES).run(
+        tmp_path / "sens", quiet=True)
+    by = {int(r["geometry.threshold"]): r for r in rows}
+    assert float(by[118]["porosity"]) < float(by[138]["porosity"])
+    assert float(by[118]["permeability"]) < float(by[138]["permeability"])
+    assert (tmp_path / "sens" / "permeability_vs_key.png").exists()

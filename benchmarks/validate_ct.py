@@ -1,0 +1,362 @@
+"""Validation of the ``ct`` geometry source: voxelised sphere lattices against the analytic
+``lattice`` geometry and the literature, a random pack and an anisotropic pack against lbmpy
+on the same voxels, and the FiberForm micro-CT scan (spacing, threshold, mirroring).
+
+    python benchmarks/validate_ct.py [--parts lattices pack anisotropic fiberform]
+                                     [--fiberform-rows vpp3 vpp2 ...] [--no-lbmpy] [--report]
+
+Each porosph row and each lbmpy row runs in a fresh process, so that its wall time (import,
+reading, distance transforms, setup, solves, output) and peak resident memory are its own;
+the engine cache is warmed first. porosph runs its defaults for the case (creeping mode,
+mirror walls, Wendland C2, the steady solver, run.tolerance 1e-5) with one voxel per particle
+unless a row says otherwise. lbmpy: D3Q19 TRT (magic 3/16), halfway bounce-back, the same
+periodic voxels (benchmarks/peers/lbmpy_voxels.py). Results: one file per part,
+benchmarks/results/validate_ct_<part>.json (merged row by row), and docs/validation/ct.md.
+The FiberForm rows need ../shared/ct/fiberform_100.tif (skipped when it is absent).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+DOC = ROOT / "docs" / "validation" / "ct.md"
+SCAN = ROOT.parent / "shared" / "ct" / "fiberform_100.tif"
+FF_VOXEL = 1.3e-6          # m, the value PuMA uses for this file (../shared/ct/README.md)
+FLUID = {"density": 1000.0, "dynamic_viscosity": 1e-3, "body_force": [1.0, 0.0, 0.0],
+         "reynolds": 0.01}
+
+# lattice part: porosity 0.657 (SC solid fraction 0.343), 48 voxels per cell edge
+LATTICE_N, LATTICE_PHI = 48, 0.657
+# random pack: 64^3 voxels, overlapping spheres of radius 6 voxels, porosity near 0.4
+PACK = {"n": 64, "porosity": 0.4, "radius": 6.0, "seed": 1, "semi_axes": (1.0, 1.0, 1.0)}
+# anisotropic pack: ellipsoids stretched 2.5x along z, porosity near 0.5, 48^3
+ANISO = {"n": 48, "porosity": 0.5, "radius": 3.0, "seed": 2, "semi_axes": (1.0, 1.0, 2.5)}
+# FiberForm rows: name -> geometry options on top of the scan's
+FF_ROWS = {
+    "vpp3": {"voxels_per_particle": 3},
+    "vpp2": {"voxels_per_particle": 2},
+    "vpp2_otsu": {"voxels_per_particle": 2, "threshold": "otsu"},
+    "vpp3_mirror": {"voxels_per_particle": 3, "mirror": "flow"},
+    "vpp2_mirror": {"voxels_per_particle": 2, "mirror": "flow"},
+    "vpp1": {"voxels_per_particle": 1},
+}
+
+CHILD = r'''
+import json, resource, sys, time
+t0 = time.perf_counter()
+import porosph as pph
+from porosph.analysis.references import reference_permeability
+cfg = json.loads(sys.argv[1])
+r = pph.run(cfg, quiet=True)
+t = r.tensor
+ref = None
+if cfg["geometry"]["type"] == "lattice":
+    ref = reference_permeability(pph.load_config(dict(cfg, run={})))
+s = r.summary()
+dirs = t["directions"] if t else {}
+print(json.dumps({"tensor": t["permeability_tensor"] if t else None,
+                  "principal": t["principal_permeabilities"] if t else None,
+                  "principal_directions": t["principal_directions"] if t else None,
+                  "symmetry_error": t["tensor_symmetry_error"] if t else None,
+                  "k": r.permeability, "converged": r.converged,
+                  "iterations": (r.steady or {}).get("iterations"),
+                  "porosity": s.get("porosity"), "connected_porosity": s.get("connected_porosity"),
+                  "n_fluid": r.n_fluid, "reference": ref[0] if ref else None,
+                  "reference_source": ref[1] if ref else None,
+                  "directions": dirs,
+                  "wall_s": time.perf_counter() - t0,
+                  "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+'''
+
+
+def porosph_row(cfg: dict) -> dict:
+    p = subprocess.run([sys.executable, "-c", CHILD, json.dumps(cfg)], capture_output=True,
+                       text=True)
+    if p.returncode:
+        raise RuntimeError(f"porosph: {p.stderr[-3000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def lbmpy_row(solid_npy: Path, voxel: float, directions) -> dict:
+    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "peers" / "lbmpy_voxels.py"),
+                        str(solid_npy), "--voxel-size", repr(voxel), "--directions",
+                        *directions], capture_output=True, text=True)
+    if p.returncode:
+        raise RuntimeError(f"lbmpy: {p.stderr[-3000:]}")
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    out["wall_s"] = sum(r["wall_s"] for r in out["runs"])
+    return out
+
+
+def ct_config(path, voxel, directions=("x", "y", "z"), **geo):
+    g = {"type": "ct", "path": str(path), "voxel_size": voxel, "threshold": 128, **geo}
+    return {"dimension": 3, "geometry": g, "fluid": dict(FLUID),
+            "run": {"stop": "steady", "directions": list(directions)}}
+
+
+def save_image(work: Path, name: str, img: np.ndarray):
+    from porosph.analysis.samples import SOLID, write_tiff
+    tif, npy = work / f"{name}.tif", work / f"{name}_solid.npy"
+    write_tiff(tif, img)
+    np.save(npy, img == SOLID)
+    return tif, npy
+
+
+# --------------------------------------------------------------------------------------------
+
+def part_lattices(work, lbmpy, rows):
+    from porosph.analysis.samples import lattice_voxels
+    n, phi, cell = LATTICE_N, LATTICE_PHI, 1e-3
+    for lat in ("sc", "bcc", "fcc"):
+        tif, npy = save_image(work, f"{lat}_{n}", lattice_voxels(lat, n, phi))
+        geo = {"type": "lattice", "lattice": lat, "cell_size": cell, "porosity": phi}
+        fz = dict(FLUID, body_force=[0.0, 0.0, 1.0])
+        analytic = porosph_row({"dimension": 3, "geometry": geo, "resolution": n,
+                                "fluid": fz, "run": {"stop": "steady"}})
+        ct = porosph_row(dict(ct_config(tif, cell / n, directions=("z",)), fluid=fz))
+        ref, src = analytic["reference"], analytic["reference_source"]
+        row = {"lattice": lat, "n": n, "porosity": phi, "reference": ref, "reference_source": src,
+               "voxel_porosity": ct["porosity"],
+               "analytic": analytic, "ct": ct,
+               "ct_vs_analytic": ct["k"] / analytic["k"] - 1,
+               "ct_vs_reference": ct["k"] / ref - 1 if ref else None,
+               "analytic_vs_reference": analytic["k"] / ref - 1 if ref else None}
+        if lbmpy:
+            lb = lbmpy_row(npy, cell / n, ["z"])
+            row["lbmpy"] = lb
+            kz = lb["columns"]["z"][2]
+            row["lbmpy_vs_reference"] = kz / ref - 1 if ref else None
+            row["ct_vs_lbmpy"] = ct["k"] / kz - 1
+        rows[lat] = row
+        print(f"{lat}: analytic {analytic['k']:.5e} ct {ct['k']:.5e} ({row['ct_vs_analytic']:+.2%})"
+              f" reference {ref:.5e}" + (f" lbmpy {row['ct_vs_lbmpy']:+.2%}" if lbmpy else ""),
+              flush=True)
+        yield
+
+
+def _pack_part(spec, name):
+    def part(work, lbmpy, rows):
+        from porosph.analysis.samples import sphere_pack
+        img = sphere_pack(spec["n"], spec["porosity"], spec["radius"], spec["seed"],
+                          spec["semi_axes"])
+        voxel = 1e-5
+        tif, npy = save_image(work, name, img)
+        ps = porosph_row(ct_config(tif, voxel))
+        row = {"sample": dict(spec, semi_axes=list(spec["semi_axes"])), "voxel_size": voxel,
+               "porosph": ps}
+        if lbmpy:
+            lb = lbmpy_row(npy, voxel, ["x", "y", "z"])
+            K = np.array([lb["columns"][a] for a in "xyz"]).T          # columns = directions
+            row["lbmpy"] = lb
+            row["lbmpy_tensor"] = K.tolist()
+            P = np.array(ps["tensor"], float)
+            row["diagonal_vs_lbmpy"] = [float(P[i, i] / K[i, i] - 1) for i in range(3)]
+            row["tensor_vs_lbmpy"] = float(np.linalg.norm(P - K) / np.linalg.norm(K))
+            w = np.linalg.eigvalsh(0.5 * (K + K.T))[::-1]
+            row["lbmpy_principal"] = [float(v) for v in w]
+        rows[name] = row
+        print(f"{name}: porosph diag {np.diag(np.array(ps['tensor'])).tolist()} "
+              + (f"vs lbmpy {row['diagonal_vs_lbmpy']}" if lbmpy else ""), flush=True)
+        yield
+    return part
+
+
+def part_fiberform(work, lbmpy, rows, only=None):
+    if not SCAN.exists():
+        print(f"fiberform: {SCAN} is absent: skipped")
+        return
+    for name, geo in FF_ROWS.items():
+        if only and name not in only:
+            continue
+        g = {"threshold": 90, "solid": "above", **geo}
+        cfg = ct_config(SCAN, FF_VOXEL, **g)
+        r = porosph_row(cfg)
+        rows[name] = {"geometry": g, "porosph": r}
+        d = np.diag(np.array(r["tensor"], float))
+        print(f"fiberform {name}: diag {d} wall {r['wall_s']:.0f} s peak "
+              f"{r['peak_rss_bytes'] / 2**30:.2f} GiB", flush=True)
+        yield
+    if lbmpy and (not only or "lbmpy" in only):
+        from porosph.geometry.ct import CT
+        geo = CT(3, SCAN, FF_VOXEL, threshold=90, solid="above")
+        npy = work / "fiberform_solid.npy"
+        np.save(npy, geo.solid.transpose(2, 1, 0))              # (z, y, x), closed pockets out
+        rows["lbmpy"] = lbmpy_row(npy, FF_VOXEL, ["x", "y", "z"])
+        print(f"fiberform lbmpy: {rows['lbmpy']['columns']} wall {rows['lbmpy']['wall_s']:.0f} s",
+              flush=True)
+        yield
+
+
+PARTS = {"lattices": part_lattices, "pack": _pack_part(PACK, "pack"),
+         "anisotropic": _pack_part(ANISO, "anisotropic"), "fiberform": part_fiberform}
+
+
+def _path(part):
+    return RESULTS / f"validate_ct_{part}.json"
+
+
+def _save(part, rows):
+    import numba
+    out = {"machine": platform.processor() or platform.machine(),
+           "threads": numba.config.NUMBA_NUM_THREADS, "rows": rows}
+    p = _path(part)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(".tmp")
+    tmp.write_text(json.dumps(out, indent=2) + "\n")
+    tmp.replace(p)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--parts", nargs="+", default=list(PARTS), choices=list(PARTS))
+    ap.add_argument("--fiberform-rows", nargs="+", choices=[*FF_ROWS, "lbmpy"])
+    ap.add_argument("--no-lbmpy", action="store_true")
+    ap.add_argument("--report", action="store_true", help="only write docs/validation/ct.md")
+    a = ap.parse_args(argv)
+    if not a.report:
+        # warm the engine cache: no row pays for compilation
+        porosph_row({"dimension": 3, "geometry": {"type": "lattice", "lattice": "sc",
+                                                  "cell_size": 1e-3, "porosity": 0.6},
+                     "resolution": 12, "fluid": dict(FLUID),
+                     "run": {"stop": "steady", "steady_max_iterations": 2}})
+        with tempfile.TemporaryDirectory() as tmp:
+            for part in a.parts:
+                p = _path(part)
+                rows = json.loads(p.read_text())["rows"] if p.exists() else {}
+                kw = {"only": a.fiberform_rows} if part == "fiberform" else {}
+                for _ in PARTS[part](Path(tmp), not a.no_lbmpy, rows, **kw):
+                    _save(part, rows)
+    report()
+
+
+# --------------------------------------------------------------------------------------------
+
+def _load(part):
+    p = _path(part)
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+def _mt(v):
+    return "" if v is None else f"{v:.4g}"
+
+
+def _pc(v):
+    return "" if v is None else f"{v:+.2%}"
+
+
+def report():
+    L = ["# CT samples: validation of the `ct` geometry source", "",
+         "Generated by `python benchmarks/validate_ct.py --report` from "
+         "benchmarks/results/validate_ct_*.json (the command without `--report` measures "
+         "them). porosph runs its defaults (creeping mode, mirror walls, Wendland C2 at h = "
+         "1.5 dx, the steady solver, run.tolerance 1e-5), one voxel per particle unless a row "
+         "says otherwise, the wall half-way between a pore and a solid voxel centre (the "
+         "voxels' staircase, where halfway bounce-back puts it). lbmpy 2.0: D3Q19 TRT (magic "
+         "parameter 3/16), halfway bounce-back, Guo forcing, on the same periodic voxels "
+         "(benchmarks/peers/lbmpy_voxels.py). Every row is a fresh process: wall time "
+         "includes import, reading, distance transforms, setup, the solves and output; peak "
+         "memory is the process's resident peak. 2 cores, one row after another.", ""]
+    d = _load("lattices")
+    if d:
+        L += ["## Voxelised sphere lattices against the analytic geometry",
+              "",
+              f"One cell, {LATTICE_N} voxels per edge (`porosph.analysis.samples.lattice_voxels`:"
+              " a voxel is solid when its centre is inside a sphere of the cell that "
+              "`geometry: {type: lattice}` builds), written as a TIFF stack and read by `ct`; "
+              f"porosity {LATTICE_PHI}, force along z. At one voxel per particle both runs "
+              "have the same particles: they differ only in the wall, exact spheres against the "
+              "voxels' staircase. Reference: Zick & Homsy (1982) where tabulated, porosph's "
+              "Stokes reference otherwise.", "",
+              "| lattice | voxel porosity | reference k (m^2) | analytic | ct (voxels) | "
+              "ct - analytic | lbmpy (same voxels) | ct - lbmpy | ct wall s |",
+              "|---|---|---|---|---|---|---|---|---|"]
+        for lat, r in d["rows"].items():
+            L.append(f"| {lat.upper()} | {r['voxel_porosity']:.4f} | {_mt(r['reference'])} | "
+                     f"{_pc(r['analytic_vs_reference'])} | {_pc(r['ct_vs_reference'])} | "
+                     f"{_pc(r['ct_vs_analytic'])} | {_pc(r.get('lbmpy_vs_reference'))} | "
+                     f"{_pc(r.get('ct_vs_lbmpy'))} | {r['ct']['wall_s']:.0f} |")
+        L += ["", "Columns analytic, ct and lbmpy: the error against the reference.", ""]
+    for part, title in (("pack", "Random pack of overlapping spheres against lbmpy"),
+                        ("anisotropic", "Anisotropic pack (ellipsoids stretched along z)")):
+        d = _load(part)
+        if not d:
+            continue
+        r = d["rows"][part]
+        s, ps = r["sample"], r["porosph"]
+        L += [f"## {title}", "",
+              f"`porosph.analysis.samples.sphere_pack(n={s['n']}, porosity={s['porosity']}, "
+              f"radius={s['radius']}, seed={s['seed']}, semi_axes={s['semi_axes']})`: a "
+              "periodic Boolean model (grain centres uniform, overlaps allowed), "
+              f"{s['n']}^3 voxels of {r['voxel_size']:g} m, image porosity "
+              f"{ps['porosity']:.4f} (connected {ps['connected_porosity']:.4f}). The whole "
+              "tensor, one solve per axis.", "",
+              "| | k_xx | k_yy | k_zz | principal values | symmetry error | wall s | peak GiB |",
+              "|---|---|---|---|---|---|---|---|"]
+        P = np.array(ps["tensor"], float)
+        L.append(f"| porosph | {P[0, 0]:.4g} | {P[1, 1]:.4g} | {P[2, 2]:.4g} | "
+                 + ", ".join(f"{v:.4g}" for v in ps["principal"])
+                 + f" | {ps['symmetry_error']:.1e} | {ps['wall_s']:.0f} | "
+                 f"{ps['peak_rss_bytes'] / 2**30:.2f} |")
+        if "lbmpy" in r:
+            K = np.array(r["lbmpy_tensor"], float)
+            sym = float(np.linalg.norm(K - K.T) / np.linalg.norm(K))
+            L.append(f"| lbmpy | {K[0, 0]:.4g} | {K[1, 1]:.4g} | {K[2, 2]:.4g} | "
+                     + ", ".join(f"{v:.4g}" for v in r["lbmpy_principal"])
+                     + f" | {sym:.1e} | {r['lbmpy']['wall_s']:.0f} | "
+                     f"{r['lbmpy']['peak_rss_bytes'] / 2**30:.2f} |")
+            L += ["", "porosph against lbmpy: diagonal "
+                  + ", ".join(_pc(v) for v in r["diagonal_vs_lbmpy"])
+                  + f"; whole tensor |K_porosph - K_lbmpy| / |K_lbmpy| = "
+                  f"{r['tensor_vs_lbmpy']:.2%} (Frobenius)."]
+        pd = ps["principal_directions"]
+        L += ["", "porosph's principal directions (rows, largest value first): "
+              + "; ".join("(" + ", ".join(f"{x:+.3f}" for x in v) + ")" for v in pd) + ".", ""]
+    d = _load("fiberform")
+    if d:
+        L += ["## FiberForm micro-CT scan", "",
+              "../shared/ct/fiberform_100.tif: 100^3 voxels of 1.3 um, grey values 90-255 "
+              "solid unless a row says otsu. Mirror flow: the sample reflected along each "
+              "solve's flow axis (200 x 100 x 100 voxels per solve).", "",
+              "| row | voxels per particle | threshold | faces | porosity | connected | "
+              "fluid particles | k_xx | k_yy | k_zz | k_xy | k_xz | k_yz | symmetry error | "
+              "wall s | peak GiB |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for name, r in d["rows"].items():
+            if name == "lbmpy":
+                continue
+            g, ps = r["geometry"], r["porosph"]
+            P = np.array(ps["tensor"], float)
+            faces = "mirrored along flow" if g.get("mirror") else "periodic"
+            L.append(f"| {name} | {g['voxels_per_particle']} | {g['threshold']} | {faces} | "
+                     f"{ps['porosity']:.4f} | {ps['connected_porosity']:.4f} | "
+                     f"{ps['n_fluid']:,} | {P[0, 0]:.4g} | {P[1, 1]:.4g} | {P[2, 2]:.4g} | "
+                     f"{P[0, 1]:.2g} | {P[0, 2]:.2g} | {P[1, 2]:.2g} | "
+                     f"{_mt(ps['symmetry_error'])} | {ps['wall_s']:.0f} | "
+                     f"{ps['peak_rss_bytes'] / 2**30:.2f} |")
+        if "lbmpy" in d["rows"]:
+            lb = d["rows"]["lbmpy"]
+            cols = lb["columns"]
+            L += ["", "lbmpy on the same voxels (threshold 90, closed pockets made solid as "
+                  "porosph does, periodic): "
+                  + ", ".join(f"k_{a}{a} = {cols[a]['xyz'.index(a)]:.4g} m^2 "
+                              f"({next(x for x in lb['runs'] if x['direction'] == a)['steps']}"
+                              f" steps, {next(x for x in lb['runs'] if x['direction'] == a)['wall_s']:.0f} s)"
+                              for a in cols)
+                  + f"; peak {lb['peak_rss_bytes'] / 2**30:.2f} GiB."]
+        L.append("")
+    DOC.parent.mkdir(parents=True, exist_ok=True)
+    DOC.write_text("\n".join(L) + "\n")
+    print(f"wrote {DOC}")
+
+
+if __name__ == "__main__":
+    main()
