@@ -4,6 +4,7 @@ error for the SC lattice (solid fraction 0.125, Zick & Homsy 1982) and a low-por
 
     python benchmarks/steady_scaling.py [--sc 24 32 40 48 64 96] [--fcc 24 32 48]
                                         [--march-max 40] [--only sc_64] [--fresh]
+                                        [--solvers steady march]
 
 Each row: the case, the solver (steady at run.tolerance 1e-5, the default, or the march to
 the same tolerance), iterations or steps, setup and solve time, the whole process's wall
@@ -84,6 +85,8 @@ def main(argv=None):
                     help="march only up to this resolution (its steps grow as N^2)")
     ap.add_argument("--only", nargs="*", help="rows to run, e.g. sc_64 fcc_32")
     ap.add_argument("--fresh", action="store_true", help="start the results file again")
+    ap.add_argument("--solvers", nargs="+", default=["steady", "march"],
+                    choices=["steady", "march"], help="which solvers' rows to (re)run")
     a = ap.parse_args(argv)
     import numba
     old = {} if a.fresh or not DATA.exists() else json.loads(DATA.read_text())
@@ -98,7 +101,7 @@ def main(argv=None):
     subprocess.run([sys.executable, "-c", ONE, json.dumps(dict(config("sc", 12, "march"),
                    run={"solver": "march", "max_steps": 20}))], check=True, capture_output=True)
     for kind, n in todo:
-        for solver in ("steady", "march"):
+        for solver in a.solvers:
             if solver == "march" and n > a.march_max:
                 continue
             row = run_row(kind, n, solver)

@@ -2,7 +2,7 @@
 ``lattice`` geometry and the literature, a random pack and an anisotropic pack against lbmpy
 on the same voxels, and the FiberForm micro-CT scan (spacing, threshold, mirroring).
 
-    python benchmarks/validate_ct.py [--parts lattices pack anisotropic fiberform]
+    python benchmarks/validate_ct.py [--parts lattices surface pack anisotropic fiberform]
                                      [--fiberform-rows vpp3 vpp2 ...] [--no-lbmpy] [--report]
 
 Each porosph row and each lbmpy row runs in a fresh process, so that its wall time (import,
@@ -42,10 +42,11 @@ PACK = {"n": 64, "porosity": 0.4, "radius": 6.0, "seed": 1, "semi_axes": (1.0, 1
 ANISO = {"n": 48, "porosity": 0.5, "radius": 3.0, "seed": 2, "semi_axes": (1.0, 1.0, 2.5)}
 # FiberForm rows: name -> geometry options on top of the scan's
 FF_ROWS = {
-    "vpp3": {"voxels_per_particle": 3},
+    "vpp3": {"voxels_per_particle": 3, "crop": [[0, 99], [0, 99], [0, 99]]},
     "vpp2": {"voxels_per_particle": 2},
     "vpp2_otsu": {"voxels_per_particle": 2, "threshold": "otsu"},
-    "vpp3_mirror": {"voxels_per_particle": 3, "mirror": "flow"},
+    "vpp3_mirror": {"voxels_per_particle": 3, "crop": [[0, 99], [0, 99], [0, 99]],
+                    "mirror": "flow"},
     "vpp2_mirror": {"voxels_per_particle": 2, "mirror": "flow"},
     "vpp1": {"voxels_per_particle": 1},
 }
@@ -56,6 +57,21 @@ t0 = time.perf_counter()
 import porosph as pph
 from porosph.analysis.references import reference_permeability
 cfg = json.loads(sys.argv[1])
+exact = cfg.pop("_exact_lattice_distance", None)
+if exact:
+    # diagnostic: the ct source with the lattice's exact signed distance tabulated at the
+    # voxel centres in place of the distance transforms' estimate (same particles, same
+    # tabulation and interpolation): what the voxels' distance estimate costs
+    import numpy as np
+    from porosph.geometry import ct
+    from porosph.geometry.lattice import Lattice
+    geo = Lattice(3, exact["lattice"], 1.0, porosity=exact["porosity"])
+    def exact_sd(solid, h, margin, n=exact["n"]):
+        c = (np.arange(n) + 0.5) / n
+        X, Y, Z = np.meshgrid(c, c, c, indexing="ij")
+        pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+        return np.ascontiguousarray(geo.signed_distance(pts).reshape(n, n, n) * n * h)
+    ct.signed_distance_voxels = exact_sd
 r = pph.run(cfg, quiet=True)
 t = r.tensor
 ref = None
@@ -143,6 +159,34 @@ def part_lattices(work, lbmpy, rows):
         yield
 
 
+def part_surface(work, lbmpy, rows):
+    """The ct runs of the voxelised lattices at 24 and 48 voxels per cell with the distance
+    transforms' wall distance (the default) and with the lattice's exact signed distance
+    tabulated at the same voxel centres: the share of the ct - analytic difference that the
+    voxels' distance estimate makes."""
+    from porosph.analysis.samples import lattice_voxels
+    phi, cell = LATTICE_PHI, 1e-3
+    fz = dict(FLUID, body_force=[0.0, 0.0, 1.0])
+    for n in (24, 48):
+        for lat in ("sc", "bcc", "fcc"):
+            tif, _ = save_image(work, f"{lat}_{n}", lattice_voxels(lat, n, phi))
+            geo = {"type": "lattice", "lattice": lat, "cell_size": cell, "porosity": phi}
+            analytic = porosph_row({"dimension": 3, "geometry": geo, "resolution": n,
+                                    "fluid": fz, "run": {"stop": "steady"}})
+            cfg = dict(ct_config(tif, cell / n, directions=("z",)), fluid=fz)
+            voxels = porosph_row(cfg)
+            exact = porosph_row(dict(cfg, _exact_lattice_distance={"lattice": lat,
+                                                                   "porosity": phi, "n": n}))
+            rows[f"{lat}_{n}"] = {"lattice": lat, "n": n, "analytic": analytic["k"],
+                                  "voxels": voxels["k"], "exact_distance": exact["k"],
+                                  "voxels_vs_analytic": voxels["k"] / analytic["k"] - 1,
+                                  "exact_distance_vs_analytic": exact["k"] / analytic["k"] - 1}
+            r = rows[f"{lat}_{n}"]
+            print(f"surface {lat} {n}: voxels {r['voxels_vs_analytic']:+.2%} exact distance "
+                  f"{r['exact_distance_vs_analytic']:+.2%}", flush=True)
+            yield
+
+
 def _pack_part(spec, name):
     def part(work, lbmpy, rows):
         from porosph.analysis.samples import sphere_pack
@@ -190,13 +234,13 @@ def part_fiberform(work, lbmpy, rows, only=None):
         geo = CT(3, SCAN, FF_VOXEL, threshold=90, solid="above")
         npy = work / "fiberform_solid.npy"
         np.save(npy, geo.solid.transpose(2, 1, 0))              # (z, y, x), closed pockets out
-        rows["lbmpy"] = lbmpy_row(npy, FF_VOXEL, ["x", "y", "z"])
+        rows["lbmpy"] = lbmpy_row(npy, FF_VOXEL, ["x"])
         print(f"fiberform lbmpy: {rows['lbmpy']['columns']} wall {rows['lbmpy']['wall_s']:.0f} s",
               flush=True)
         yield
 
 
-PARTS = {"lattices": part_lattices, "pack": _pack_part(PACK, "pack"),
+PARTS = {"lattices": part_lattices, "surface": part_surface, "pack": _pack_part(PACK, "pack"),
          "anisotropic": _pack_part(ANISO, "anisotropic"), "fiberform": part_fiberform}
 
 
@@ -285,6 +329,20 @@ def report():
                      f"{_pc(r['ct_vs_analytic'])} | {_pc(r.get('lbmpy_vs_reference'))} | "
                      f"{_pc(r.get('ct_vs_lbmpy'))} | {r['ct']['wall_s']:.0f} |")
         L += ["", "Columns analytic, ct and lbmpy: the error against the reference.", ""]
+    d = _load("surface")
+    if d:
+        L += ["## What the voxels' wall distance costs", "",
+              "The same ct runs of the voxelised cells (force along z) with the wall distance "
+              "of the distance transforms (half a voxel less than the distance to the nearest "
+              "voxel centre of the other phase) and with the lattice's exact signed distance "
+              "tabulated at the same voxel centres: same particles, same tabulation and "
+              "interpolation, only the distance values differ.", "",
+              "| lattice | voxels per cell | ct (distance transforms) - analytic | "
+              "ct (exact distance at the voxel centres) - analytic |", "|---|---|---|---|"]
+        for r in d["rows"].values():
+            L.append(f"| {r['lattice'].upper()} | {r['n']} | {_pc(r['voxels_vs_analytic'])} | "
+                     f"{_pc(r['exact_distance_vs_analytic'])} |")
+        L.append("")
     for part, title in (("pack", "Random pack of overlapping spheres against lbmpy"),
                         ("anisotropic", "Anisotropic pack (ellipsoids stretched along z)")):
         d = _load(part)
@@ -324,7 +382,8 @@ def report():
     if d:
         L += ["## FiberForm micro-CT scan", "",
               "../shared/ct/fiberform_100.tif: 100^3 voxels of 1.3 um, grey values 90-255 "
-              "solid unless a row says otsu. Mirror flow: the sample reflected along each "
+              "solid unless a row says otsu; the rows at 3 voxels per particle use the first "
+              "99^3 voxels (a multiple of 3). Mirror flow: the sample reflected along each "
               "solve's flow axis (200 x 100 x 100 voxels per solve).", "",
               "| row | voxels per particle | threshold | faces | porosity | connected | "
               "fluid particles | k_xx | k_yy | k_zz | k_xy | k_xz | k_yz | symmetry error | "

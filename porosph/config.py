@@ -169,7 +169,8 @@ def _run_schema() -> dict:
         "solver": Field(str, "auto", choices=("auto", "march", "steady"),
                         doc="march: time marching to the stop criterion; steady: the creeping "
                             "mode's equations linearised about rest and solved by "
-                            "preconditioned restarted GMRES (porosph.solvers.steady, "
+                            "preconditioned restarted GMRES, and the eulerian mode's by "
+                            "Newton steps of the same solve (porosph.solvers.steady, "
                             "docs/steady_solver.md); auto: steady for a creeping run to steady "
                             "state with mirror walls whose march is expected to take at least "
                             "1,250 steps, that has at least 5,000 fluid particles or whose "
@@ -261,8 +262,7 @@ def anchor_paths(data, folder: Path):
     g = data.get("geometry") if isinstance(data, dict) else None
     if isinstance(g, dict) and isinstance(g.get("path"), str) and g["path"]:
         p = Path(g["path"]).expanduser()
-        if not p.is_absolute():
-            g["path"] = str(Path(folder) / p)
+        g["path"] = str(p if p.is_absolute() else Path(folder).resolve() / p)
     return data
 
 

@@ -351,8 +351,9 @@ def choose_solver(cfg: dict, lay: Layout, scene, fluid, n_fluid: int, box_edges,
     if run["solver"] == "auto":
         return _auto_solver(cfg, lay, scene, fluid, n_fluid, box_edges, dt, c, window,
                             steady_fits)
-    if lay.mode != "creeping":
-        raise ConfigError(f"run.solver: steady solves the creeping mode; this case runs "
+    if lay.mode not in ("creeping", "eulerian"):
+        raise ConfigError(f"run.solver: steady solves the fixed-particle modes (creeping, and "
+                          f"eulerian by Newton's method); this case runs "
                           f"mode {lay.mode!r}" + (" (chosen by run.mode: auto from the "
                                                   "Reynolds number)" if run["mode"] == "auto"
                                                   else "") + "; use run.solver: march")

@@ -213,6 +213,8 @@ def rev(study, rows, out, spec):
             ms.append(v.mean())
             ss.append(v.std(ddof=1) if v.size > 1 else 0.0)
             stats.setdefault(edge, {})[c] = (v.size, ms[-1], ss[-1])
+        if not xs:
+            continue
         ax.errorbar(xs, ms, yerr=ss, color=f"C{i}", marker="o", capsize=3, label=c)
         ax.axhline(ms[-1], color=f"C{i}", ls="--", lw=0.8)
     for edge, st in stats.items():
@@ -245,22 +247,35 @@ def permeability_vs_key(study, rows, out, spec):
     if not key:
         raise ConfigError(f"{study.src or 'study'}: report type permeability_vs_key needs "
                           "key: a swept key for the x axis")
-    xs = list(dict.fromkeys(str(r.get(key, "")) for r in rows))
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     gkeys = [k.strip() for k in group.split(",")] if group else []
 
+    def cell(r, k):             # a fresh row holds None where results.csv holds ""
+        v = r.get(k, "")
+        return "" if v is None else str(v)
+
     def label(r):
-        return ", ".join(f"{k.split('.')[-1]} = {r.get(k, '')}" for k in gkeys)
+        return ", ".join(f"{k.split('.')[-1]} = {cell(r, k) or 'null'}" for k in gkeys)
+    xs = list(dict.fromkeys(cell(r, key) or "null" for r in rows))
     groups = list(dict.fromkeys(label(r) for r in rows))
     for i, g in enumerate(groups):
-        sel = {str(r.get(key, "")): _f(r["permeability"]) for r in rows if label(r) == g}
+        sel = {}
+        for r in rows:
+            if label(r) == g:
+                x = cell(r, key) or "null"
+                if x in sel:
+                    raise ConfigError(f"{study.src or 'study'}: report permeability_vs_key: "
+                                      f"two cases at {key} = {x} in the series '{g}'; name "
+                                      "every other swept key in group")
+                sel[x] = _f(r["permeability"])
         pos = [j for j, x in enumerate(xs) if x in sel]
         ks = [sel[xs[j]] for j in pos]
         ax.plot(pos, ks, "o-", color=f"C{i}", label=g or "k")
-        for j, k in zip(pos, ks):
-            ax.annotate(f"{k / ks[0] - 1:+.1%}", (j, k), textcoords="offset points",
-                        xytext=(0, -12), ha="center", fontsize=7, color=f"C{i}")
+        if ks and math.isfinite(ks[0]) and ks[0] != 0:
+            for j, k in zip(pos, ks):
+                ax.annotate(f"{k / ks[0] - 1:+.1%}", (j, k), textcoords="offset points",
+                            xytext=(0, -12), ha="center", fontsize=7, color=f"C{i}")
     ax.set_xticks(range(len(xs)), xs)
     ax.set_xlabel(key)
     ax.set_ylabel("k (m^2)")

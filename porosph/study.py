@@ -130,6 +130,28 @@ class Study:
             base = anchor_paths(copy.deepcopy(base), base_dir)
         self.base = base
         self.cases = self._expand()
+        self._check_reports()
+
+    def _check_reports(self):
+        """What a report needs from the sweep, checked before any case runs."""
+        swept = set(self.cases[0].values) if self.cases else set()
+        where = f"{self.src}: " if self.src else ""
+        for i, r in enumerate(self.spec["report"]):
+            need = []
+            if r["type"] == "rev":
+                need = ["geometry.crop"]
+            elif r["type"] == "permeability_vs_key":
+                if not r.get("key"):
+                    raise ConfigError(f"{where}report[{i}]: permeability_vs_key needs key: the "
+                                      "swept key on the x axis")
+                need = [r["key"]] + [k.strip() for k in (r.get("group") or "").split(",")
+                                     if k.strip()]
+            elif r.get("group"):
+                need = [r["group"]]
+            for k in need:
+                if k not in swept:
+                    raise ConfigError(f"{where}report[{i}] ({r['type']}): '{k}' is not swept; "
+                                      f"swept: {', '.join(sorted(swept)) or 'nothing'}")
 
     @classmethod
     def from_yaml(cls, path):

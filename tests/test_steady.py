@@ -61,7 +61,7 @@ def test_steady_record_and_stop_short(tmp_path):
 
 
 @pytest.mark.parametrize("run,match", [
-    ({"solver": "steady", "mode": "dynamic"}, "creeping mode"),
+    ({"solver": "steady", "mode": "dynamic"}, "fixed-particle modes"),
     ({"solver": "steady", "stop": "end_time", "end_time": 1.0}, "run.stop"),
     ({"solver": "steady", "precision": "float32"}, "float64"),
 ])
@@ -184,4 +184,30 @@ def test_separate_channels_each_keep_their_pressure_level(tmp_path):
     steady = _run(case(solver="steady", tolerance=1e-9))
     assert march.converged and steady.converged
     assert steady.steady["fluid_components"] == 2
+    # auto takes the steady solver for an image, however small (its a-priori k does not
+    # bound the march's steps)
+    import porosph as pph
+    wide = np.full((12, 12, 10), 200, np.uint8)
+    wide[1:11, 1:11, :] = 10                             # one wide duct: a short march
+    np.save(tmp_path / "ducts.npy", wide)
+    sim = pph.Simulation.from_config(case())
+    sim.prepare()
+    assert sim.plan.solver == "steady" and "an image" in sim.plan.solver_reason
     assert steady.permeability == pytest.approx(march.permeability, rel=1e-4)
+
+
+def test_eulerian_newton_equals_marched():
+    """The eulerian mode at Re = 10 (square cylinders, solid fraction 0.2, 24 across): the
+    steady solver's Newton iteration reaches the marched steady k within 1e-4, and its first
+    step, the Stokes solution, is not the answer (inertia lowers k by about 6%)."""
+    def case(**run):
+        return {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.2,
+                                             "cell_size": 1e-3},
+                "resolution": 24, "fluid": {"body_force": [1.0, 0.0], "reynolds": 10.0},
+                "run": {"mode": "eulerian", **run}}
+    steady = _run(case(solver="steady", tolerance=1e-7))
+    march = _run(case(solver="march", tolerance=1e-7, max_steps=400_000))
+    assert steady.converged and march.converged
+    assert steady.steady["newton_steps"] >= 3
+    assert steady.permeability == pytest.approx(march.permeability, rel=1e-4)
+    assert steady.history[-1]["U"] < 0.97 * steady.history[0]["U"]     # step 1: Stokes

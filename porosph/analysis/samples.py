@@ -40,6 +40,9 @@ def sphere_pack(n: int, porosity: float, radius: float, seed: int = 0,
     if not 0.0 < porosity < 1.0:
         raise ValueError(f"porosity = {porosity}: must lie in (0, 1)")
     ax = np.asarray(semi_axes, float) * float(radius)
+    if np.any(2 * (np.ceil(ax) + 1) + 1 > n):
+        raise ValueError(f"grain semi-axes {ax.tolist()} voxels: too large for a box of {n} "
+                         "voxels (a grain must not wrap onto itself)")
     volume = 4.0 / 3.0 * math.pi * float(np.prod(ax))
     count = max(1, int(round(-math.log(porosity) * n ** 3 / volume)))
     rng = np.random.default_rng(seed)
@@ -71,7 +74,7 @@ def scanned(image: np.ndarray, blur: float = 1.0, noise: float = 12.0, seed: int
 def write_tiff(path, image: np.ndarray, compress: bool = False) -> None:
     """A multi-page TIFF, one page per z slice (tifffile; zlib-compressed if asked)."""
     import tifffile
-    tifffile.imwrite(str(path), np.ascontiguousarray(image),
+    tifffile.imwrite(str(path), np.ascontiguousarray(image), photometric="minisblack",
                      compression="zlib" if compress else None)
 
 

@@ -332,7 +332,8 @@ def porosph_geometries():
     nonneg = dict(check=lambda v: v >= 0, allowed=">= 0")
     return [GeometrySpec("ct", CT, params={
         "path": Field(str, doc="image file: multi-page TIFF, a folder or glob of TIFF slices, "
-                               ".npy, or a headerless raw volume"),
+                               ".npy, or a headerless raw volume; relative to the config "
+                               "file's folder (or the study's, for a study's base)"),
         "voxel_size": Field(float, **in_range(*LENGTH, "voxel edge, m (no default: the "
                                                        "scanner's value; a wrong unit moves k "
                                                        "by its square)")),

@@ -75,6 +75,12 @@ SCHUR_REGULARISATION = 1e-2
 DIVERGED = 10.0
 # GMRES restart length (run.steady_restart): the basis holds this many + 1 vectors.
 DEFAULT_RESTART = 100
+# Newton (eulerian mode): each linear step solved to this relative residual; at most this
+# many steps, each halved at most NEWTON_BACKTRACK times where it raises the residual.
+NEWTON_FORCING = 1e-2
+NEWTON_MAX_STEPS = 30
+NEWTON_BACKTRACK = 6
+NEWTON_ACCEPT = 2.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -357,6 +363,7 @@ class SteadyReport:
     stored_bytes_per_particle: float = 0.0
     levels: dict = field(default_factory=dict)
     fluid_components: int = 1
+    newton_steps: int | None = None
 
     def describe(self) -> dict:
         return {"method": "linearised about rest; restarted GMRES, right preconditioned by "
@@ -374,6 +381,7 @@ class SteadyReport:
                 "stored_bytes_per_particle": self.stored_bytes_per_particle,
                 "multigrid_levels": self.levels,
                 "fluid_components": self.fluid_components,
+                "newton_steps": self.newton_steps,
                 "timings": self.timings}
 
 
@@ -386,11 +394,12 @@ class SteadySolver:
     def __init__(self, eng, plan, fluid, geometry, k_estimate, tolerance=1e-5,
                  max_iterations=2000, check_every=10, restart=DEFAULT_RESTART, log=None):
         if not eng.fixed:
-            raise ConfigError("run.solver: steady needs the fixed-particle creeping mode "
+            raise ConfigError("run.solver: steady needs fixed particles (creeping or eulerian "
+                              "mode) "
                               f"(this case runs mode {plan.mode!r}); use run.solver: march")
-        if plan.mode != "creeping":
-            raise ConfigError(f"run.solver: steady solves the creeping mode; mode "
-                              f"{plan.mode!r} runs with run.solver: march")
+        if plan.mode not in ("creeping", "eulerian"):
+            raise ConfigError(f"run.solver: steady solves the creeping and eulerian modes; "
+                              f"mode {plan.mode!r} runs with run.solver: march")
         if eng.S.v.dtype != np.float64:
             raise ConfigError("run.solver: steady needs run.precision: float64 (the Krylov "
                               "products are differences of rate evaluations)")
@@ -454,6 +463,114 @@ class SteadySolver:
         return precond, stored
 
     def solve(self) -> SteadyReport:
+        if self.plan.mode == "eulerian":
+            return self._solve_newton()
+        return self._solve_linear()
+
+    # --- finite Reynolds numbers: Newton-Krylov around the linear solve ----------------
+    def _solve_newton(self) -> SteadyReport:
+        """The eulerian mode's steady state, R(x) = 0 with the advection terms: inexact Newton
+        (Dembo, Eisenstat & Steihaug 1982, SIAM J. Numer. Anal. 19, 400), each step
+        J(x_k) dx = -R(x_k) solved by the same preconditioned GMRES as the creeping mode, its
+        products the engine's rate pass differenced about x_k (Knoll & Keyes 2004, J. Comput.
+        Phys. 193, 357: Jacobian-free Newton-Krylov), to the relative residual
+        NEWTON_FORCING. The first step, from rest, is the Stokes solution (the advection
+        terms are quadratic: their Jacobian at rest vanishes). A step that raises the
+        residual more than NEWTON_ACCEPT-fold is halved (backtracking, up to NEWTON_BACKTRACK
+        times: the residual norm is dominated by the slow near-null pressure modes once the
+        flow is nearly converged, and steps that resolve them may raise it a little while k
+        still converges); the solve stops when a step changes k by less than run.tolerance,
+        or as not converged at NEWTON_MAX_STEPS or at run.steady_max_iterations Krylov
+        iterations in all."""
+        eng = self.eng
+        nf, D = eng.n_fluid, eng.dim
+        rho0 = self.fluid.density
+        self._scales()
+        rep = SteadyReport()
+        precond, stored = self._preconditioner(rep)
+        mu, F = self.fluid.dynamic_viscosity, self.fluid.force_magnitude
+        v = np.zeros((nf, D))
+        rho = np.full(nf, rho0)
+        eps = 1e-3 * math.sqrt(nf * (D + 1))
+
+        def residual(v, rho):
+            a, d = self._rates(v, rho)
+            return self._pack(a, d).copy()
+
+        def k_of(v):
+            self.eng.S.v[:] = v
+            return mu / (rho0 * F) * self.eng.superficial_velocity()
+
+        R = residual(v, rho)
+        r_rest = float(norm2(R))
+        ts = time.perf_counter()
+        total, k_last, nbytes = 0, None, 0
+        for step in range(NEWTON_MAX_STEPS):
+            v_base, rho_base, R_base = v.copy(), rho.copy(), R
+
+            def matvec(z, v_base=v_base, rho_base=rho_base, R_base=R_base):
+                zn = float(norm2(z))
+                if zn == 0.0:
+                    return np.zeros(z.size)
+                h = eps / zn
+                dv, dr = self._unpack(h * z)
+                return (residual(v_base + dv, rho_base + dr) - R_base) / h
+            gm = _GMRES(matvec, precond, -R_base,
+                        min(self.restart, self.maxit, nf * (D + 1)))
+            nbytes = max(nbytes, gm.nbytes)
+            res = 1.0
+            while res > NEWTON_FORCING and total + gm.total < self.maxit:
+                res = gm.step()
+                if not (math.isfinite(res) and gm.start_residual < DIVERGED):
+                    raise SimulationUnstable(
+                        f"the steady solver's Newton step {step + 1} diverged: relative "
+                        f"residual {max(res, gm.start_residual):.3g} at its iteration "
+                        f"{gm.total} (boundary {self.boundary_name}); use run.solver: march")
+            total += gm.total
+            dv, dr = self._unpack(gm.solution())
+            r_old, lam = float(norm2(R_base)), 1.0
+            for _ in range(NEWTON_BACKTRACK + 1):
+                v, rho = v_base + lam * dv, rho_base + lam * dr
+                R = residual(v, rho)
+                if float(norm2(R)) < NEWTON_ACCEPT * r_old:
+                    break
+                lam *= 0.5
+            else:
+                raise SimulationUnstable(
+                    f"the steady solver's Newton iteration stalled at step {step + 1}: no "
+                    f"step along its direction lowers the residual ({r_old / r_rest:.3g} of "
+                    "the force's); the flow may have no steady state at this Reynolds "
+                    "number; use run.solver: march")
+            k = k_of(v)
+            change = abs(k - k_last) / abs(k) if k_last is not None and k != 0 else None
+            now = time.perf_counter()
+            rep.history.append({"iteration": total, "newton_step": step + 1,
+                                "relative_residual": float(norm2(R)) / r_rest, "k": k,
+                                "relative_change": change, "step_length": lam,
+                                "error_estimate": change, "seconds": now - ts})
+            self.log(f"porosph: steady Newton step {step + 1}: {gm.total} Krylov iterations, "
+                     f"residual {float(norm2(R)) / r_rest:.2e} of the force's, k {k:.6g} m^2"
+                     + ("" if change is None else f", change {change:.1e}")
+                     + ("" if lam == 1.0 else f", step length {lam:g}"))
+            k_last = k
+            if change is not None and change < self.tol:
+                rep.converged = True
+                break
+            if total >= self.maxit:
+                break
+        rep.timings["solve_s"] = time.perf_counter() - ts
+        rep.iterations = total
+        rep.newton_steps = len(rep.history)
+        rep.residual = float(norm2(R)) / r_rest
+        rep.error_estimate = rep.history[-1]["error_estimate"] if rep.history else None
+        rep.stored_bytes_per_particle = (stored + nbytes) / nf
+        # the nonlinear residuals the state leaves, in the creeping solve's units
+        rep.momentum_residual = float(np.sqrt(np.mean(R[:nf * D]**2) * D))
+        rep.continuity_residual = float(np.sqrt(np.mean(R[nf * D:]**2)))
+        self._rates(v, rho)
+        return rep
+
+    def _solve_linear(self) -> SteadyReport:
         eng = self.eng
         nf, D = eng.n_fluid, eng.dim
         rho0 = self.fluid.density
