@@ -72,6 +72,25 @@ if exact:
         pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
         return np.ascontiguousarray(geo.signed_distance(pts).reshape(n, n, n) * n * h)
     ct.signed_distance_voxels = exact_sd
+if cfg.pop("_link_midpoint_distance", None):
+    # diagnostic: the distance to the marching-cubes surface of the segmentation (through the
+    # midpoints of the pore-solid links, where bounce-back's walls lie), sampled at the
+    # triangles' vertices, centroids and edge midpoints, signed by the voxel's phase
+    import numpy as np
+    from scipy.spatial import cKDTree
+    from skimage.measure import marching_cubes
+    from porosph.geometry import ct
+    def midpoint_sd(solid, h, margin):
+        m = 4
+        v, f, _, _ = marching_cubes(np.pad(solid.astype(float), m, mode="wrap"), 0.5)
+        v = v - m + 0.5
+        t = v[f]
+        pts = np.concatenate([v, t.mean(1), (t[:, 0] + t[:, 1]) / 2, (t[:, 1] + t[:, 2]) / 2,
+                              (t[:, 0] + t[:, 2]) / 2])
+        idx = np.indices(solid.shape).reshape(3, -1).T + 0.5
+        d = np.minimum(cKDTree(pts).query(idx, distance_upper_bound=margin + 2)[0], margin + 2)
+        return np.ascontiguousarray(np.where(solid.ravel(), -d, d).reshape(solid.shape) * h)
+    ct.signed_distance_voxels = midpoint_sd
 r = pph.run(cfg, quiet=True)
 t = r.tensor
 ref = None
@@ -102,10 +121,10 @@ def porosph_row(cfg: dict) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def lbmpy_row(solid_npy: Path, voxel: float, directions) -> dict:
+def lbmpy_row(solid_npy: Path, voxel: float, directions, threads: int = 1) -> dict:
     p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "peers" / "lbmpy_voxels.py"),
-                        str(solid_npy), "--voxel-size", repr(voxel), "--directions",
-                        *directions], capture_output=True, text=True)
+                        str(solid_npy), "--voxel-size", repr(voxel), "--threads", str(threads),
+                        "--directions", *directions], capture_output=True, text=True)
     if p.returncode:
         raise RuntimeError(f"lbmpy: {p.stderr[-3000:]}")
     out = json.loads(p.stdout.strip().splitlines()[-1])
@@ -159,6 +178,34 @@ def part_lattices(work, lbmpy, rows):
         yield
 
 
+def _distance_error(phi):
+    """The distance transforms' wall distance (porosph.geometry.ct.signed_distance_voxels)
+    against the exact one at the voxel centres within 2.5 voxels of the spheres, in voxels,
+    and the angle between the normals of their central-difference gradients."""
+    from porosph.geometry.ct import signed_distance_voxels
+    from porosph.geometry.lattice import Lattice
+    out = {}
+    grad = lambda f: np.stack([(np.roll(f, -1, a) - np.roll(f, 1, a)) / 2 for a in range(3)])
+    for lat in ("sc", "bcc", "fcc"):
+        for n in (24, 48):
+            geo = Lattice(3, lat, 1.0, porosity=phi)
+            c = (np.arange(n) + 0.5) / n
+            X, Y, Z = np.meshgrid(c, c, c, indexing="ij")
+            ex = geo.signed_distance(np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1))
+            ex = ex.reshape(n, n, n) * n
+            est = signed_distance_voxels(ex < 0, 1.0, 10)
+            band = np.abs(ex) < 2.5
+            e = (est - ex)[band]
+            ga, gb = grad(est), grad(ex)
+            cos = (ga * gb).sum(0) / np.maximum(np.linalg.norm(ga, axis=0)
+                                                * np.linalg.norm(gb, axis=0), 1e-12)
+            ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))[band]
+            out[f"{lat}_{n}"] = {"mean_voxels": float(e.mean()),
+                                 "rms_voxels": float(np.sqrt(np.mean(e * e))),
+                                 "normal_rms_degrees": float(np.sqrt(np.mean(ang * ang)))}
+    return out
+
+
 def part_surface(work, lbmpy, rows):
     """The ct runs of the voxelised lattices at 24 and 48 voxels per cell with the distance
     transforms' wall distance (the default) and with the lattice's exact signed distance
@@ -167,9 +214,10 @@ def part_surface(work, lbmpy, rows):
     from porosph.analysis.samples import lattice_voxels
     phi, cell = LATTICE_PHI, 1e-3
     fz = dict(FLUID, body_force=[0.0, 0.0, 1.0])
-    for n in (24, 48):
+    rows["distance_error"] = _distance_error(phi)
+    for n in (24,):
         for lat in ("sc", "bcc", "fcc"):
-            tif, _ = save_image(work, f"{lat}_{n}", lattice_voxels(lat, n, phi))
+            tif, npy = save_image(work, f"{lat}_{n}", lattice_voxels(lat, n, phi))
             geo = {"type": "lattice", "lattice": lat, "cell_size": cell, "porosity": phi}
             analytic = porosph_row({"dimension": 3, "geometry": geo, "resolution": n,
                                     "fluid": fz, "run": {"stop": "steady"}})
@@ -177,13 +225,20 @@ def part_surface(work, lbmpy, rows):
             voxels = porosph_row(cfg)
             exact = porosph_row(dict(cfg, _exact_lattice_distance={"lattice": lat,
                                                                    "porosity": phi, "n": n}))
+            mid = porosph_row(dict(cfg, _link_midpoint_distance=True))
             rows[f"{lat}_{n}"] = {"lattice": lat, "n": n, "analytic": analytic["k"],
                                   "voxels": voxels["k"], "exact_distance": exact["k"],
+                                  "link_midpoints": mid["k"],
                                   "voxels_vs_analytic": voxels["k"] / analytic["k"] - 1,
-                                  "exact_distance_vs_analytic": exact["k"] / analytic["k"] - 1}
+                                  "exact_distance_vs_analytic": exact["k"] / analytic["k"] - 1,
+                                  "link_midpoints_vs_analytic": mid["k"] / analytic["k"] - 1}
+            if lbmpy:
+                lb = lbmpy_row(npy, cell / n, ["z"])["columns"]["z"][2]
+                rows[f"{lat}_{n}"]["lbmpy_vs_analytic"] = lb / analytic["k"] - 1
             r = rows[f"{lat}_{n}"]
             print(f"surface {lat} {n}: voxels {r['voxels_vs_analytic']:+.2%} exact distance "
-                  f"{r['exact_distance_vs_analytic']:+.2%}", flush=True)
+                  f"{r['exact_distance_vs_analytic']:+.2%} link midpoints "
+                  f"{r['link_midpoints_vs_analytic']:+.2%}", flush=True)
             yield
 
 
@@ -229,13 +284,15 @@ def part_fiberform(work, lbmpy, rows, only=None):
         print(f"fiberform {name}: diag {d} wall {r['wall_s']:.0f} s peak "
               f"{r['peak_rss_bytes'] / 2**30:.2f} GiB", flush=True)
         yield
-    if lbmpy and (not only or "lbmpy" in only):
+    for key, threads in (("lbmpy", 1), ("lbmpy_2threads", 2)):
+        if not lbmpy or (only and key not in only):
+            continue
         from porosph.geometry.ct import CT
         geo = CT(3, SCAN, FF_VOXEL, threshold=90, solid="above")
         npy = work / "fiberform_solid.npy"
         np.save(npy, geo.solid.transpose(2, 1, 0))              # (z, y, x), closed pockets out
-        rows["lbmpy"] = lbmpy_row(npy, FF_VOXEL, ["x"])
-        print(f"fiberform lbmpy: {rows['lbmpy']['columns']} wall {rows['lbmpy']['wall_s']:.0f} s",
+        rows[key] = lbmpy_row(npy, FF_VOXEL, ["x"], threads)
+        print(f"fiberform {key}: {rows[key]['columns']} wall {rows[key]['wall_s']:.0f} s",
               flush=True)
         yield
 
@@ -262,7 +319,8 @@ def _save(part, rows):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", nargs="+", default=list(PARTS), choices=list(PARTS))
-    ap.add_argument("--fiberform-rows", nargs="+", choices=[*FF_ROWS, "lbmpy"])
+    ap.add_argument("--fiberform-rows", nargs="+",
+                    choices=[*FF_ROWS, "lbmpy", "lbmpy_2threads"])
     ap.add_argument("--no-lbmpy", action="store_true")
     ap.add_argument("--report", action="store_true", help="only write docs/validation/ct.md")
     a = ap.parse_args(argv)
@@ -297,6 +355,53 @@ def _pc(v):
     return "" if v is None else f"{v:+.2%}"
 
 
+def _fiberform_findings(rows):
+    """What the FiberForm rows say, from the data."""
+    def diag(name):
+        r = rows.get(name)
+        return None if r is None else np.diag(np.array(r["porosph"]["tensor"], float))
+    out = []
+    base = diag("vpp2")
+    if base is not None:
+        for name, what in (("vpp1", "One voxel per particle"),
+                           ("vpp3", "Three voxels per particle"),
+                           ("vpp2_otsu", "Otsu's threshold (108)"),
+                           ("vpp3_mirror", "Mirrored faces (against periodic at three voxels)")):
+            other = diag(name)
+            if other is None:
+                continue
+            ref = diag("vpp3") if name == "vpp3_mirror" else base
+            if ref is None:
+                continue
+            ch = other / ref - 1
+            out.append(f"- {what}: k_xx, k_yy, k_zz change by "
+                       + ", ".join(_pc(v) for v in ch)
+                       + (" against two voxels per particle at threshold 90" if name !=
+                          "vpp3_mirror" else "") + ".")
+        r = rows["vpp2"]["porosph"]
+        pd = np.array(r["principal_directions"])
+        ang = float(np.degrees(np.arccos(min(1.0, abs(pd[-1][0])))))
+        out.append(f"- Principal directions (two voxels per particle): the smallest principal "
+                   f"value ({r['principal'][-1]:.3g} m^2) lies {ang:.0f} degrees from x, the "
+                   "normal of the fibre layering the slices show (long fibres along y in the "
+                   "z mid plane and along the y-z diagonal in the x mid plane, cross sections "
+                   "in the y mid plane); the two larger values "
+                   f"({r['principal'][0]:.3g} and {r['principal'][1]:.3g} m^2) lie in the "
+                   "layers.")
+    if "lbmpy" in rows:
+        lx = rows["lbmpy"]["columns"]["x"][0]
+        for name in ("vpp1", "vpp2"):
+            d = diag(name)
+            if d is not None:
+                out.append(f"- k_xx against lbmpy on the scan's voxels: {_pc(d[0] / lx - 1)} at "
+                           f"{name[3]} voxel{'s' if name != 'vpp1' else ''} per particle.")
+    out.append("- Mirrored against periodic faces: the plain periodic box joins each face to "
+               "the opposite one, where fibres end and pores do not match, a layer that blocks "
+               "flow; the mirrored sample is continuous there, and its off-diagonal entries "
+               "vanish by the reflection's symmetry, so it gives the diagonal only.")
+    return out
+
+
 def report():
     L = ["# CT samples: validation of the `ct` geometry source", "",
          "Generated by `python benchmarks/validate_ct.py --report` from "
@@ -306,7 +411,9 @@ def report():
          "says otherwise, the wall half-way between a pore and a solid voxel centre (the "
          "voxels' staircase, where halfway bounce-back puts it). lbmpy 2.0: D3Q19 TRT (magic "
          "parameter 3/16), halfway bounce-back, Guo forcing, on the same periodic voxels "
-         "(benchmarks/peers/lbmpy_voxels.py). Every row is a fresh process: wall time "
+         "(benchmarks/peers/lbmpy_voxels.py), its kernels serial (lbmpy's default) unless a row "
+         "says otherwise, so its wall times are a serial code's against porosph's two threads. "
+         "Every row is a fresh process: wall time "
          "includes import, reading, distance transforms, setup, the solves and output; peak "
          "memory is the process's resident peak. 2 cores, one row after another.", ""]
     d = _load("lattices")
@@ -328,7 +435,17 @@ def report():
                      f"{_pc(r['analytic_vs_reference'])} | {_pc(r['ct_vs_reference'])} | "
                      f"{_pc(r['ct_vs_analytic'])} | {_pc(r.get('lbmpy_vs_reference'))} | "
                      f"{_pc(r.get('ct_vs_lbmpy'))} | {r['ct']['wall_s']:.0f} |")
-        L += ["", "Columns analytic, ct and lbmpy: the error against the reference.", ""]
+        dv = [r["ct_vs_analytic"] for r in d["rows"].values()]
+        dl = [r["ct_vs_lbmpy"] for r in d["rows"].values() if "ct_vs_lbmpy" in r]
+        el = [r["lbmpy_vs_reference"] for r in d["rows"].values() if "lbmpy_vs_reference" in r]
+        L += ["", "Columns analytic, ct and lbmpy: the error against the reference.", "",
+              f"The voxelised cells come out {_pc(min(dv))} to {_pc(max(dv))} from the analytic "
+              "geometry at the same particles, outside the 2% aimed at; bounce-back on the same "
+              f"voxels is {_pc(min(el))} to {_pc(max(el))} from the reference, and porosph is "
+              f"{_pc(min(dl))} to {_pc(max(dl))} from it. The staircase itself costs "
+              "bounce-back a few per cent at 48 voxels per cell; porosph loses more, because "
+              "of the wall distance it takes from the voxels (below, \"What the voxels' wall "
+              "distance costs\", where measured).", ""]
     d = _load("surface")
     if d:
         L += ["## What the voxels' wall distance costs", "",
@@ -337,12 +454,34 @@ def report():
               "voxel centre of the other phase) and with the lattice's exact signed distance "
               "tabulated at the same voxel centres: same particles, same tabulation and "
               "interpolation, only the distance values differ.", "",
-              "| lattice | voxels per cell | ct (distance transforms) - analytic | "
-              "ct (exact distance at the voxel centres) - analytic |", "|---|---|---|---|"]
-        for r in d["rows"].values():
+              "| lattice | voxels per cell | ct (distance transforms) | ct (exact distance at "
+              "the voxel centres) | ct (distance to the link-midpoint surface) | lbmpy (same "
+              "voxels) |", "|---|---|---|---|---|---|"]
+        for key, r in d["rows"].items():
+            if key == "distance_error":
+                continue
             L.append(f"| {r['lattice'].upper()} | {r['n']} | {_pc(r['voxels_vs_analytic'])} | "
-                     f"{_pc(r['exact_distance_vs_analytic'])} |")
+                     f"{_pc(r['exact_distance_vs_analytic'])} | "
+                     f"{_pc(r['link_midpoints_vs_analytic'])} | "
+                     f"{_pc(r.get('lbmpy_vs_analytic'))} |")
+        L += ["", "Each column: k against the analytic lattice run at the same resolution."]
         L.append("")
+    if d:
+        de = d["rows"].get("distance_error", {})
+        if de:
+            rms = [v["rms_voxels"] for v in de.values()]
+            mean = [abs(v["mean_voxels"]) for v in de.values()]
+            ang = [v["normal_rms_degrees"] for v in de.values()]
+            L += [f"The distance transforms' estimate is off by {min(rms):.2f} to {max(rms):.2f} "
+                  "voxel (rms over the voxel centres within 2.5 voxels of the spheres, the three "
+                  f"cells at 24 and 48 voxels per cell, mean within {max(mean):.2f} voxel) at "
+                  "both resolutions, and the normals of its gradient by "
+                  f"{min(ang):.0f} to {max(ang):.0f} degrees (rms)."]
+        L += ["Where the exact distance tabulated at the same voxel centres brings ct to the "
+              "analytic run, the ct - analytic gap is that estimate, not the particles, the "
+              "tabulation or the staircase. The distance to the surface through the pore-solid "
+              "link midpoints (marching cubes on the segmentation, the surface bounce-back's "
+              "links imply) is the candidate measured beside it; it is not the default.", ""]
     for part, title in (("pack", "Random pack of overlapping spheres against lbmpy"),
                         ("anisotropic", "Anisotropic pack (ellipsoids stretched along z)")):
         d = _load(part)
@@ -390,7 +529,7 @@ def report():
               "wall s | peak GiB |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for name, r in d["rows"].items():
-            if name == "lbmpy":
+            if name.startswith("lbmpy"):
                 continue
             g, ps = r["geometry"], r["porosph"]
             P = np.array(ps["tensor"], float)
@@ -410,7 +549,13 @@ def report():
                               f"({next(x for x in lb['runs'] if x['direction'] == a)['steps']}"
                               f" steps, {next(x for x in lb['runs'] if x['direction'] == a)['wall_s']:.0f} s)"
                               for a in cols)
-                  + f"; peak {lb['peak_rss_bytes'] / 2**30:.2f} GiB."]
+                  + f"; peak {lb['peak_rss_bytes'] / 2**30:.2f} GiB (serial, lbmpy's default)."]
+            if "lbmpy_2threads" in d["rows"]:
+                l2 = d["rows"]["lbmpy_2threads"]
+                L.append(f"With its kernels compiled for OpenMP on 2 threads: k_xx = "
+                         f"{l2['columns']['x'][0]:.4g} m^2, {l2['runs'][0]['steps']} steps, "
+                         f"{l2['runs'][0]['wall_s']:.0f} s.")
+        L += [""] + _fiberform_findings(d["rows"])
         L.append("")
     DOC.parent.mkdir(parents=True, exist_ok=True)
     DOC.write_text("\n".join(L) + "\n")

@@ -141,3 +141,17 @@ def test_dask_local_cluster_gives_the_same_table(tmp_path):
     p_dask = _write(d, executor={"type": "dask", "workers": 2})
     Study.from_yaml(p_dask).run(tmp_path / "dask", quiet=True)
     assert _table(tmp_path / "dask" / "results.csv") == _table(tmp_path / "local" / "results.csv")
+
+
+@pytest.mark.parametrize("report, match", [
+    ({"type": "rev"}, "geometry.crop"),
+    ({"type": "permeability_vs_key"}, "needs key"),
+    ({"type": "permeability_vs_key", "key": "fluid.density"}, "fluid.density.*not swept"),
+    ({"type": "permeability_vs_key", "key": "resolution", "group": "resolution, kernel"},
+     "'kernel' is not swept"),
+    ({"type": "error_vs_wall_time", "group": "kernel"}, "'kernel' is not swept"),
+])
+def test_reports_refused_before_any_case_runs(report, match):
+    """What a report needs from the sweep is checked when the study is read."""
+    with pytest.raises(ConfigError, match=match):
+        study(sweep={"product": {"resolution": [8, 10]}, "zip": {}}, report=[report])

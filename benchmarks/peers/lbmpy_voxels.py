@@ -28,8 +28,10 @@ import numpy as np
 AXES = "xyz"
 
 
-def solve(solid_xyz, axis, omega=1 / 1.7, g=1e-6, tol=1e-6, chunk=200, max_steps=400_000):
-    """Column ``axis`` of the tensor in lattice units (k_i. = nu U_i / g), and the steps."""
+def solve(solid_xyz, axis, omega=1 / 1.7, g=1e-6, tol=1e-6, chunk=200, max_steps=400_000,
+          threads=1):
+    """Column ``axis`` of the tensor in lattice units (k_i. = nu U_i / g), and the steps;
+    ``threads`` > 1 compiles the kernels with OpenMP (pystencils' cpu.openmp options)."""
     from lbmpy import ForceModel, LBMConfig, Method, Stencil
     from lbmpy.boundaries import NoSlip
     from lbmpy.lbstep import LatticeBoltzmannStep
@@ -39,8 +41,15 @@ def solve(solid_xyz, axis, omega=1 / 1.7, g=1e-6, tol=1e-6, chunk=200, max_steps
     cfg = LBMConfig(stencil=Stencil.D3Q19, method=Method.TRT,
                     relaxation_rates=[omega, relaxation_rate_from_magic_number(omega, 3 / 16)],
                     force_model=ForceModel.GUO, force=tuple(force), compressible=False)
+    kw = {}
+    if threads > 1:
+        from pystencils import CreateKernelConfig
+        kc = CreateKernelConfig()
+        kc.cpu.openmp.enable = True
+        kc.cpu.openmp.num_threads = threads
+        kw["config"] = kc
     step = LatticeBoltzmannStep(domain_size=solid_xyz.shape, periodicity=(True, True, True),
-                                lbm_config=cfg)
+                                lbm_config=cfg, **kw)
     shape = solid_xyz.shape
 
     def mask(x, y, z):
@@ -70,16 +79,19 @@ def main(argv=None):
     ap.add_argument("--voxel-size", type=float, required=True, help="voxel edge, m")
     ap.add_argument("--directions", nargs="+", default=["x", "y", "z"], choices=list(AXES))
     ap.add_argument("--tol", type=float, default=1e-6)
+    ap.add_argument("--threads", type=int, default=1,
+                    help="OpenMP threads of the generated kernels (1: serial)")
     a = ap.parse_args(argv)
     solid = np.load(a.solid).astype(bool).transpose(2, 1, 0).copy()      # (x, y, z)
     cols, runs = {}, []
     for d in a.directions:
         t0 = time.perf_counter()
-        col, steps, ok = solve(solid, AXES.index(d), tol=a.tol)
+        col, steps, ok = solve(solid, AXES.index(d), tol=a.tol, threads=a.threads)
         cols[d] = [float(v) * a.voxel_size ** 2 for v in col]
         runs.append({"direction": d, "steps": steps, "converged": ok,
                      "wall_s": time.perf_counter() - t0})
     print(json.dumps({"peer": "lbmpy 2.0 D3Q19 TRT, halfway bounce-back", "columns": cols,
+                      "threads": a.threads,
                       "runs": runs, "porosity": float(1 - solid.mean()),
                       "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 
