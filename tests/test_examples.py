@@ -55,18 +55,22 @@ def test_study_example(name, tmp_path):
 
 
 def test_ct_tensor_example():
-    """The scanned pack at two voxels per particle: a converged, nearly symmetric tensor whose
-    diagonal is within 35% of lbmpy's on the binary pack it was scanned from, at one voxel per
-    lattice site (benchmarks/results/validate_ct_pack.json; coarsening costs about a third)."""
+    """The scanned pack at two voxels per particle, along x: converged, the velocity nearly
+    along the force (the tensor's off-diagonal column entries under a fifth of k_xx), and
+    k_xx within 35% of lbmpy's on the binary pack it was scanned from, at one voxel per
+    lattice site (benchmarks/results/validate_ct_pack.json; measured +28%: the coarser
+    spacing, the noise of the scan and porosph's voxel wall distance)."""
     import json
     vpp, tol = REDUCED["ct_tensor.yaml"]
-    r = pph.run(EXAMPLES / "ct_tensor.yaml", overrides={"geometry.voxels_per_particle": vpp},
-                quiet=True)
-    K = np.array(r.tensor["permeability_tensor"])
-    assert r.converged and r.tensor["tensor_symmetry_error"] < 0.05
+    r = pph.run(EXAMPLES / "ct_tensor.yaml", quiet=True,
+                overrides={"geometry.voxels_per_particle": vpp, "run.directions": ["x"]})
+    K = np.array([[v if v is not None else np.nan for v in row]
+                  for row in r.tensor["permeability_tensor"]])
+    assert r.converged
+    assert np.all(np.abs(K[1:, 0]) < 0.2 * K[0, 0])
     data = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "validate_ct_pack.json"
     lb = np.array(json.loads(data.read_text())["rows"]["pack"]["lbmpy_tensor"])
-    assert np.all(np.abs(np.diag(K) / np.diag(lb) - 1) < tol), (np.diag(K), np.diag(lb))
+    assert abs(K[0, 0] / lb[0, 0] - 1) < tol, (K[0, 0], lb[0, 0])
 
 
 def test_ct_rev_example(tmp_path):

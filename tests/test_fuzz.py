@@ -30,6 +30,10 @@ def _seeds():
     for p in sorted(EXAMPLES.glob("*.yaml")):
         data = yaml.safe_load(p.read_text())
         if "sweep" in data or "base" in data:
+            if isinstance(data.get("base"), str):       # a study of a case file beside it
+                from porosph.config import anchor_paths
+                data["base"] = anchor_paths(yaml.safe_load((p.parent / data["base"])
+                                                           .read_text()), p.parent)
             studies.append(data)
             if isinstance(data.get("base"), dict):
                 cases.append(data["base"])
