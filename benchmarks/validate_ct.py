@@ -477,9 +477,11 @@ def report():
                   f"cells at 24 and 48 voxels per cell, mean within {max(mean):.2f} voxel) at "
                   "both resolutions, and the normals of its gradient by "
                   f"{min(ang):.0f} to {max(ang):.0f} degrees (rms)."]
-        L += ["Where the exact distance tabulated at the same voxel centres brings ct to the "
-              "analytic run, the ct - analytic gap is that estimate, not the particles, the "
-              "tabulation or the staircase. The distance to the surface through the pore-solid "
+        ex = [abs(r["exact_distance_vs_analytic"]) for k, r in d["rows"].items()
+              if k != "distance_error"]
+        L += [f"The exact distance tabulated at the same voxel centres brings ct within "
+              f"{max(ex):.2%} of the analytic run: the ct - analytic gap is the distance "
+              "estimate, not the particles, the tabulation or the staircase. The distance to the surface through the pore-solid "
               "link midpoints (marching cubes on the segmentation, the surface bounce-back's "
               "links imply) is the candidate measured beside it; it is not the default.", ""]
     for part, title in (("pack", "Random pack of overlapping spheres against lbmpy"),
