@@ -434,6 +434,21 @@ class SteadySolver:
         nf, D = self.eng.n_fluid, self.eng.dim
         return x[:nf * D].reshape(nf, D) * self.Vs, x[nf * D:] * self.Rs
 
+    def _jacobian(self, v0, r0, R0, eps):
+        """z -> J z about the state (v0, r0), whose packed rates are R0: the rate pass at the
+        state plus h z, minus R0, over h. The step is h = eps / |z|, so that the perturbation
+        is eps / sqrt(unknowns) in rms whatever z's size (the density part is linear only to
+        O(perturbation))."""
+        def matvec(z):
+            zn = float(norm2(z))
+            if zn == 0.0:
+                return np.zeros(z.size)
+            h = eps / zn
+            dv, dr = self._unpack(h * z)
+            a, d = self._rates(v0 + dv, r0 + dr)
+            return (self._pack(a, d) - R0) / h
+        return matvec
+
     def _preconditioner(self, rep):
         """M = diag(A_h^-1, S_h^-1) in the scaled unknowns, and the bytes it stores."""
         import numba
@@ -508,13 +523,7 @@ class SteadySolver:
         for step in range(NEWTON_MAX_STEPS):
             v_base, rho_base, R_base = v.copy(), rho.copy(), R
 
-            def matvec(z, v_base=v_base, rho_base=rho_base, R_base=R_base):
-                zn = float(norm2(z))
-                if zn == 0.0:
-                    return np.zeros(z.size)
-                h = eps / zn
-                dv, dr = self._unpack(h * z)
-                return (residual(v_base + dv, rho_base + dr) - R_base) / h
+            matvec = self._jacobian(v_base, rho_base, R_base, eps)
             gm = _GMRES(matvec, precond, -R_base,
                         min(self.restart, self.maxit, nf * (D + 1)))
             nbytes = max(nbytes, gm.nbytes)
@@ -583,16 +592,7 @@ class SteadySolver:
         R0 = self._pack(a, d).copy()
         eps = 1e-3 * math.sqrt(R0.size)        # |eps z| = 1e-3 in rms (|z| = 1)
 
-        def matvec(z):
-            # the step is eps / |z| along z, so that the perturbation is 1e-3 in rms whatever
-            # z's size (the density part is linear only to O(perturbation))
-            zn = float(norm2(z))
-            if zn == 0.0:
-                return np.zeros(z.size)
-            h = eps / zn
-            dv, dr = self._unpack(h * z)
-            a, d = self._rates(v0 + dv, r0 + dr)
-            return (self._pack(a, d) - R0) / h
+        matvec = self._jacobian(v0, r0, R0, eps)
 
         maxit = self.maxit
         gm = _GMRES(matvec, precond, -R0, min(self.restart, maxit, nf * (D + 1)))
