@@ -43,10 +43,10 @@ and k_est is the geometry's a-priori permeability.
 Null spaces: the constant density is an exact null vector (the pressure level, fixed in the
 march by the conserved total mass; the solver starts from rho0, the right-hand side has no
 component along it, and sigma(0) = 0), and so is the level of each connected component of the
-pore space, which the Darcy part keeps out (:class:`ComponentLevels`). The collocated lattice's high-wavenumber pressure
-modes, which the SPH gradient hardly sees, are near-null: on the SC cell at 12^3, 537 of the
-1,368 density modes have singular values below 1e-5 of the largest, and together they carry
-5.0e-4 of the superficial velocity (benchmarks/steady_modes.py). They are the modes whose
+pore space, which the Darcy part keeps out (:class:`ComponentLevels`). The collocated
+lattice's high-wavenumber pressure modes, which the SPH gradient hardly sees, are near-null:
+on the SC cell at 12^3, 537 of the 1,368 density modes have singular values below 1e-5 of
+the largest, and together they carry 5.0e-4 of the superficial velocity (benchmarks/steady_modes.py). They are the modes whose
 wavenumbers lie near the zone corners, where Gamma vanishes: the lattice symbol resolves them
 away from walls, and the Krylov method does the rest. The solver checks k every few
 iterations and estimates the remaining change from the decay of its changes
@@ -434,6 +434,13 @@ class SteadySolver:
         nf, D = self.eng.n_fluid, self.eng.dim
         return x[:nf * D].reshape(nf, D) * self.Vs, x[nf * D:] * self.Rs
 
+    def _permeability(self, v):
+        """k = mu U / (rho0 |f|) of the velocities v (left in the engine's state)."""
+        self.eng.S.v[:] = v
+        fl = self.fluid
+        return fl.dynamic_viscosity / (fl.density * fl.force_magnitude) \
+            * self.eng.superficial_velocity()
+
     def _jacobian(self, v0, r0, R0, eps):
         """z -> J z about the state (v0, r0), whose packed rates are R0: the rate pass at the
         state plus h z, minus R0, over h. The step is h = eps / |z|, so that the perturbation
@@ -503,7 +510,6 @@ class SteadySolver:
         self._scales()
         rep = SteadyReport()
         precond, stored = self._preconditioner(rep)
-        mu, F = self.fluid.dynamic_viscosity, self.fluid.force_magnitude
         v = np.zeros((nf, D))
         rho = np.full(nf, rho0)
         eps = 1e-3 * math.sqrt(nf * (D + 1))
@@ -511,10 +517,6 @@ class SteadySolver:
         def residual(v, rho):
             a, d = self._rates(v, rho)
             return self._pack(a, d).copy()
-
-        def k_of(v):
-            self.eng.S.v[:] = v
-            return mu / (rho0 * F) * self.eng.superficial_velocity()
 
         R = residual(v, rho)
         r_rest = float(norm2(R))
@@ -546,11 +548,11 @@ class SteadySolver:
                 lam *= 0.5
             else:
                 raise SimulationUnstable(
-                    f"the steady solver's Newton iteration stalled at step {step + 1}: no "
-                    f"step along its direction lowers the residual ({r_old / r_rest:.3g} of "
-                    "the force's); the flow may have no steady state at this Reynolds "
-                    "number; use run.solver: march")
-            k = k_of(v)
+                    f"the steady solver's Newton iteration stalled at step {step + 1}: every "
+                    f"step along its direction at least doubles the residual "
+                    f"({r_old / r_rest:.3g} of the force's); the flow may have no steady "
+                    "state at this Reynolds number; use run.solver: march")
+            k = self._permeability(v)
             change = abs(k - k_last) / abs(k) if k_last is not None and k != 0 else None
             now = time.perf_counter()
             rep.history.append({"iteration": total, "newton_step": step + 1,
@@ -598,7 +600,6 @@ class SteadySolver:
         gm = _GMRES(matvec, precond, -R0, min(self.restart, maxit, nf * (D + 1)))
         ts = time.perf_counter()
         last_k, changes, est, below = None, [], None, 0
-        mu, F = self.fluid.dynamic_viscosity, self.fluid.force_magnitude
         t_last_log = ts
         res = 1.0
         while gm.total < maxit:
@@ -613,8 +614,7 @@ class SteadySolver:
                 continue
             x = gm.solution()
             dv, dr = self._unpack(x)
-            eng.S.v[:] = dv
-            k = mu / (rho0 * F) * eng.superficial_velocity()
+            k = self._permeability(dv)
             change = abs(k - last_k) / abs(k) if last_k is not None and k != 0 else None
             if change is not None:
                 changes.append(change)
