@@ -72,25 +72,6 @@ if exact:
         pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
         return np.ascontiguousarray(geo.signed_distance(pts).reshape(n, n, n) * n * h)
     ct.signed_distance_voxels = exact_sd
-if cfg.pop("_link_midpoint_distance", None):
-    # diagnostic: the distance to the marching-cubes surface of the segmentation (through the
-    # midpoints of the pore-solid links, where bounce-back's walls lie), sampled at the
-    # triangles' vertices, centroids and edge midpoints, signed by the voxel's phase
-    import numpy as np
-    from scipy.spatial import cKDTree
-    from skimage.measure import marching_cubes
-    from porosph.geometry import ct
-    def midpoint_sd(solid, h, margin):
-        m = 4
-        v, f, _, _ = marching_cubes(np.pad(solid.astype(float), m, mode="wrap"), 0.5)
-        v = v - m + 0.5
-        t = v[f]
-        pts = np.concatenate([v, t.mean(1), (t[:, 0] + t[:, 1]) / 2, (t[:, 1] + t[:, 2]) / 2,
-                              (t[:, 0] + t[:, 2]) / 2])
-        idx = np.indices(solid.shape).reshape(3, -1).T + 0.5
-        d = np.minimum(cKDTree(pts).query(idx, distance_upper_bound=margin + 2)[0], margin + 2)
-        return np.ascontiguousarray(np.where(solid.ravel(), -d, d).reshape(solid.shape) * h)
-    ct.signed_distance_voxels = midpoint_sd
 r = pph.run(cfg, quiet=True)
 t = r.tensor
 ref = None
@@ -157,12 +138,16 @@ def part_lattices(work, lbmpy, rows):
         fz = dict(FLUID, body_force=[0.0, 0.0, 1.0])
         analytic = porosph_row({"dimension": 3, "geometry": geo, "resolution": n,
                                 "fluid": fz, "run": {"stop": "steady"}})
-        ct = porosph_row(dict(ct_config(tif, cell / n, directions=("z",)), fluid=fz))
+        ct_cfg = dict(ct_config(tif, cell / n, directions=("z",)), fluid=fz)
+        ct = porosph_row(ct_cfg)
+        halfway = porosph_row(dict(ct_cfg, geometry=dict(ct_cfg["geometry"],
+                                                          surface="halfway")))
         ref, src = analytic["reference"], analytic["reference_source"]
         row = {"lattice": lat, "n": n, "porosity": phi, "reference": ref, "reference_source": src,
                "voxel_porosity": ct["porosity"],
-               "analytic": analytic, "ct": ct,
+               "analytic": analytic, "ct": ct, "halfway": halfway,
                "ct_vs_analytic": ct["k"] / analytic["k"] - 1,
+               "halfway_vs_analytic": halfway["k"] / analytic["k"] - 1,
                "ct_vs_reference": ct["k"] / ref - 1 if ref else None,
                "analytic_vs_reference": analytic["k"] / ref - 1 if ref else None}
         if lbmpy:
@@ -179,11 +164,13 @@ def part_lattices(work, lbmpy, rows):
 
 
 def _distance_error(phi):
-    """The distance transforms' wall distance (porosph.geometry.ct.signed_distance_voxels)
-    against the exact one at the voxel centres within 2.5 voxels of the spheres, in voxels,
-    and the angle between the normals of their central-difference gradients."""
+    """The wall distance at the voxel centres within 2.5 voxels of the spheres, half-way
+    (porosph.geometry.ct.signed_distance_voxels) and smooth (porosph.geometry.surface),
+    against the exact one, in voxels, and the angle between the normals of their
+    central-difference gradients and the exact ones."""
     from porosph.geometry.ct import signed_distance_voxels
     from porosph.geometry.lattice import Lattice
+    from porosph.geometry.surface import smooth_signed_distance
     out = {}
     grad = lambda f: np.stack([(np.roll(f, -1, a) - np.roll(f, 1, a)) / 2 for a in range(3)])
     for lat in ("sc", "bcc", "fcc"):
@@ -193,24 +180,32 @@ def _distance_error(phi):
             X, Y, Z = np.meshgrid(c, c, c, indexing="ij")
             ex = geo.signed_distance(np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1))
             ex = ex.reshape(n, n, n) * n
-            est = signed_distance_voxels(ex < 0, 1.0, 10)
+            halfway = signed_distance_voxels(ex < 0, 1.0, 10)
             band = np.abs(ex) < 2.5
-            e = (est - ex)[band]
-            ga, gb = grad(est), grad(ex)
-            cos = (ga * gb).sum(0) / np.maximum(np.linalg.norm(ga, axis=0)
-                                                * np.linalg.norm(gb, axis=0), 1e-12)
-            ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))[band]
-            out[f"{lat}_{n}"] = {"mean_voxels": float(e.mean()),
-                                 "rms_voxels": float(np.sqrt(np.mean(e * e))),
-                                 "normal_rms_degrees": float(np.sqrt(np.mean(ang * ang)))}
+            row = {}
+            for name, est in (("halfway", halfway),
+                              ("smooth", smooth_signed_distance(ex < 0, halfway, 5.0))):
+                e = (est - ex)[band]
+                ga, gb = grad(est), grad(ex)
+                cos = (ga * gb).sum(0) / np.maximum(np.linalg.norm(ga, axis=0)
+                                                    * np.linalg.norm(gb, axis=0), 1e-12)
+                ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))[band]
+                row[name] = {"mean_voxels": float(e.mean()),
+                             "rms_voxels": float(np.sqrt(np.mean(e * e))),
+                             "normal_rms_degrees": float(np.sqrt(np.mean(ang * ang)))}
+            # the image's own bias: the wall shift that its voxel count implies against the
+            # exact solid volume (voxel porosity - porosity) / (wall area per voxel)
+            area = (np.mean(ex > -0.25) - np.mean(ex > 0.25)) / 0.5
+            row["image_shift_voxels"] = float((np.mean(ex >= 0) - phi) / area)
+            out[f"{lat}_{n}"] = row
     return out
 
 
 def part_surface(work, lbmpy, rows):
-    """The ct runs of the voxelised lattices at 24 and 48 voxels per cell with the distance
-    transforms' wall distance (the default) and with the lattice's exact signed distance
-    tabulated at the same voxel centres: the share of the ct - analytic difference that the
-    voxels' distance estimate makes."""
+    """The ct runs of the voxelised lattices at 24 voxels per cell with the half-way wall
+    (distance transforms), the smooth wall (the default) and the lattice's exact signed
+    distance tabulated at the same voxel centres: what each wall estimate costs against the
+    analytic lattice at the same particles."""
     from porosph.analysis.samples import lattice_voxels
     phi, cell = LATTICE_PHI, 1e-3
     fz = dict(FLUID, body_force=[0.0, 0.0, 1.0])
@@ -222,23 +217,21 @@ def part_surface(work, lbmpy, rows):
             analytic = porosph_row({"dimension": 3, "geometry": geo, "resolution": n,
                                     "fluid": fz, "run": {"stop": "steady"}})
             cfg = dict(ct_config(tif, cell / n, directions=("z",)), fluid=fz)
-            voxels = porosph_row(cfg)
+            smooth = porosph_row(cfg)
+            halfway = porosph_row(dict(cfg, geometry=dict(cfg["geometry"], surface="halfway")))
             exact = porosph_row(dict(cfg, _exact_lattice_distance={"lattice": lat,
                                                                    "porosity": phi, "n": n}))
-            mid = porosph_row(dict(cfg, _link_midpoint_distance=True))
-            rows[f"{lat}_{n}"] = {"lattice": lat, "n": n, "analytic": analytic["k"],
-                                  "voxels": voxels["k"], "exact_distance": exact["k"],
-                                  "link_midpoints": mid["k"],
-                                  "voxels_vs_analytic": voxels["k"] / analytic["k"] - 1,
-                                  "exact_distance_vs_analytic": exact["k"] / analytic["k"] - 1,
-                                  "link_midpoints_vs_analytic": mid["k"] / analytic["k"] - 1}
+            r = {"lattice": lat, "n": n, "analytic": analytic["k"], "smooth": smooth["k"],
+                 "halfway": halfway["k"], "exact_distance": exact["k"]}
+            for key in ("smooth", "halfway", "exact_distance"):
+                r[f"{key}_vs_analytic"] = r[key] / analytic["k"] - 1
             if lbmpy:
                 lb = lbmpy_row(npy, cell / n, ["z"])["columns"]["z"][2]
-                rows[f"{lat}_{n}"]["lbmpy_vs_analytic"] = lb / analytic["k"] - 1
-            r = rows[f"{lat}_{n}"]
-            print(f"surface {lat} {n}: voxels {r['voxels_vs_analytic']:+.2%} exact distance "
-                  f"{r['exact_distance_vs_analytic']:+.2%} link midpoints "
-                  f"{r['link_midpoints_vs_analytic']:+.2%}", flush=True)
+                r["lbmpy_vs_analytic"] = lb / analytic["k"] - 1
+            rows[f"{lat}_{n}"] = r
+            print(f"surface {lat} {n}: smooth {r['smooth_vs_analytic']:+.2%} halfway "
+                  f"{r['halfway_vs_analytic']:+.2%} exact distance "
+                  f"{r['exact_distance_vs_analytic']:+.2%}", flush=True)
             yield
 
 

@@ -168,6 +168,7 @@ def test_signed_distance_halfway_between_voxel_centres():
     ({"threshold": 255.0}, "all pore"),
     ({"threshold": 0.0}, "all solid"),
     ({"mirror": ["w"]}, "mirror"),
+    ({"surface": "marching"}, "geometry.surface = 'marching'"),
 ])
 def test_bad_input_is_refused_with_one_clear_message(tmp_path, bad, match):
     np.save(tmp_path / "v.npy", channel())
@@ -254,9 +255,9 @@ def voxel_lattice(tmp_path, lattice, porosity, n):
 
 def test_voxelised_lattice_runs_like_the_analytic_one(tmp_path):
     """SC at porosity 0.784 rasterised at 20 voxels per cell (one per particle) through ct,
-    against the analytic lattice at the same 20^3 particles (creeping, mirror walls): within
-    8% (measured -5.6%: the staircase of 20 voxels per cell, the voxel surface half-way
-    between voxel centres against the exact sphere)."""
+    against the analytic lattice at the same 20^3 particles (creeping, mirror walls): the
+    smooth wall (the default) within 3% (measured +0.1%); the half-way wall, the staircase,
+    is measured -5.6% and fails this bound."""
     import porosph as pph
     common = {"dimension": 3, "kernel": "wendland_c2", "boundary": "mirror",
               "fluid": {"body_force": [0.0, 0.0, 1.0], "reynolds": 0.01},
@@ -272,7 +273,7 @@ def test_voxelised_lattice_runs_like_the_analytic_one(tmp_path):
         vox.permeability, ana.permeability)
 
 
-CT_LATTICE_TOL = 0.08
+CT_LATTICE_TOL = 0.03
 
 
 def test_tensor_of_a_channel_open_only_along_x(tmp_path):
@@ -280,7 +281,9 @@ def test_tensor_of_a_channel_open_only_along_x(tmp_path):
     reported as not percolating; the tensor is diagonal."""
     import porosph as pph
     np.save(tmp_path / "duct.npy", channel(n=16, axis="x", width=8))
-    r = pph.run({**cfg(tmp_path / "duct.npy"), "kernel": "wendland_c2", "boundary": "mirror",
+    # the duct's walls are the voxel faces themselves: the half-way wall is exact here (the
+    # smooth one rounds the corners of a shape that has sharp ones)
+    r = pph.run({**cfg(tmp_path / "duct.npy", surface="halfway"), "kernel": "wendland_c2", "boundary": "mirror",
                  "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01},
                  "run": {"directions": ["x", "y", "z"], "tolerance": 1e-4}}, quiet=True)
     K = np.array(r.summary()["permeability_tensor"])

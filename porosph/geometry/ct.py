@@ -16,10 +16,12 @@ and tifffile index it; here the image axes (z, y, x) map to the physical axes z,
    axis; pores that percolate along no axis (closed pockets) are made solid for the
    simulation and reported (``connected_porosity``); a sample whose pores do not percolate
    along the flow axis is refused;
-5. the wall: the signed distance from Euclidean distance transforms (scipy.ndimage) of both
-   phases, with the surface half-way between a pore and a solid voxel centre (as
-   bounce-back puts it), tabulated at the voxel centres and handed to the engine at voxel
-   resolution: no finer grid. Particles sit at spacing ``voxels_per_particle`` x voxel_size;
+5. the wall: the signed distance at the voxel centres, handed to the engine at voxel
+   resolution (no finer grid). ``surface: smooth`` (the default): the distance to the level
+   set of the Gaussian-smoothed segmentation, a sub-voxel surface (porosph.geometry.surface);
+   ``surface: halfway``: Euclidean distance transforms (scipy.ndimage) of both phases, the
+   wall half-way between a pore and a solid voxel centre (the voxels' staircase, where
+   halfway bounce-back puts it). Either way the sign is the voxel's phase. Particles sit at spacing ``voxels_per_particle`` x voxel_size;
    a particle is fluid where the trilinear interpolation of that distance at its centre is
    >= 0 (at one voxel per particle: the voxel's own phase).
 """
@@ -46,14 +48,15 @@ class CT(Geometry):
 
     def __init__(self, dim, path, voxel_size, threshold=None, solid="above", solid_labels=None,
                  crop=None, mirror=None, voxels_per_particle=1, reader=None, shape=None,
-                 dtype=None, byte_order="little", header_bytes=0, flow_axis=None, src=None):
+                 dtype=None, byte_order="little", header_bytes=0, surface="smooth",
+                 flow_axis=None, src=None):
         super().__init__(dim)
         self.options = {"path": str(path), "voxel_size": float(voxel_size),
                         "threshold": threshold, "solid": solid, "solid_labels": solid_labels,
                         "crop": crop, "mirror": mirror,
                         "voxels_per_particle": int(voxels_per_particle), "reader": reader,
                         "shape": shape, "dtype": dtype, "byte_order": byte_order,
-                        "header_bytes": header_bytes}
+                        "header_bytes": header_bytes, "surface": surface}
         self.where = f"{src}: " if src else ""
         self.h = float(voxel_size)
         self.k = int(voxels_per_particle)
@@ -89,7 +92,14 @@ class CT(Geometry):
         self.isolated_voxels = int(isolated.sum())
         self.solid = mask | isolated
         self.connected_porosity = 1.0 - float(self.solid.mean())
-        self.sd = signed_distance_voxels(self.solid, self.h, margin=6 * self.k + 2)
+        margin = 6 * self.k + 2
+        self.sd = signed_distance_voxels(self.solid, self.h, margin=margin)
+        if surface == "smooth":
+            # the solid particles a wall model reads lie within a kernel support (3
+            # spacings at most) of the wall: the smooth surface's distance there
+            from porosph.geometry.surface import smooth_signed_distance
+            self.sd = smooth_signed_distance(self.solid, self.sd / self.h,
+                                             band=min(3 * self.k + 2, margin)) * self.h
 
     # --- configuration -----------------------------------------------------------------
     @classmethod
@@ -360,5 +370,10 @@ def porosph_geometries():
         "dtype": Field((str, type(None)), None, doc="raw volumes: numpy dtype (uint8, ...)"),
         "byte_order": Field(str, "little", choices=("little", "big"), doc="raw volumes"),
         "header_bytes": Field(int, 0, **nonneg, doc="raw volumes: bytes before the data"),
+        "surface": Field(str, "smooth", choices=("smooth", "halfway"),
+                         doc="where the wall lies between a pore and a solid voxel centre: "
+                             "smooth, the level set of the Gaussian-smoothed segmentation "
+                             "(sub-voxel, porosph.geometry.surface); halfway, the staircase "
+                             "half-way between the centres (as halfway bounce-back)"),
     }, description="voxel images (micro-CT): segmentation, periodic percolation, distance "
                    "transform walls", example=_ct_example)]
