@@ -72,6 +72,7 @@ if exact:
         pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
         return np.ascontiguousarray(geo.signed_distance(pts).reshape(n, n, n) * n * h)
     ct.signed_distance_voxels = exact_sd
+    cfg["geometry"]["surface"] = "halfway"     # the tabulated values as they are
 r = pph.run(cfg, quiet=True)
 t = r.tensor
 ref = None
@@ -269,7 +270,7 @@ def part_fiberform(work, lbmpy, rows, only=None):
     for name, geo in FF_ROWS.items():
         if only and name not in only:
             continue
-        g = {"threshold": 90, "solid": "above", **geo}
+        g = {"threshold": 90, "solid": "above", "surface": "smooth", **geo}
         cfg = ct_config(SCAN, FF_VOXEL, **g)
         r = porosph_row(cfg)
         rows[name] = {"geometry": g, "porosph": r}
@@ -348,6 +349,12 @@ def _pc(v):
     return "" if v is None else f"{v:+.2%}"
 
 
+def _wall(row):
+    """The wall a FiberForm row ran with (rows measured before geometry.surface existed ran
+    the half-way wall)."""
+    return row["geometry"].get("surface", "halfway").replace("halfway", "half-way")
+
+
 def _fiberform_findings(rows):
     """What the FiberForm rows say, from the data."""
     def diag(name):
@@ -367,10 +374,14 @@ def _fiberform_findings(rows):
             if ref is None:
                 continue
             ch = other / ref - 1
+            ref_name = "vpp3" if name == "vpp3_mirror" else "vpp2"
+            w, w_ref = _wall(rows[name]), _wall(rows[ref_name])
             out.append(f"- {what}: k_xx, k_yy, k_zz change by "
                        + ", ".join(_pc(v) for v in ch)
                        + (" against two voxels per particle at threshold 90" if name !=
-                          "vpp3_mirror" else "") + ".")
+                          "vpp3_mirror" else "")
+                       + ("" if w == w_ref else f" ({w} wall against {w_ref}: not the same "
+                          "wall, so not the spacing's effect alone)") + ".")
         r = rows["vpp2"]["porosph"]
         pd = np.array(r["principal_directions"])
         ang = float(np.degrees(np.arccos(min(1.0, abs(pd[-1][0])))))
@@ -387,7 +398,8 @@ def _fiberform_findings(rows):
             d = diag(name)
             if d is not None:
                 out.append(f"- k_xx against lbmpy on the scan's voxels: {_pc(d[0] / lx - 1)} at "
-                           f"{name[3]} voxel{'s' if name != 'vpp1' else ''} per particle.")
+                           f"{name[3]} voxel{'s' if name != 'vpp1' else ''} per particle "
+                           f"({_wall(rows[name])} wall).")
     out.append("- Mirrored against periodic faces: the plain periodic box joins each face to "
                "the opposite one, where fibres end and pores do not match, a layer that blocks "
                "flow; the mirrored sample is continuous there, and its off-diagonal entries "
@@ -401,8 +413,9 @@ def report():
          "benchmarks/results/validate_ct_*.json (the command without `--report` measures "
          "them). porosph runs its defaults (creeping mode, mirror walls, Wendland C2 at h = "
          "1.5 dx, the steady solver, run.tolerance 1e-5), one voxel per particle unless a row "
-         "says otherwise, the wall half-way between a pore and a solid voxel centre (the "
-         "voxels' staircase, where halfway bounce-back puts it). lbmpy 2.0: D3Q19 TRT (magic "
+         "says otherwise, the smooth wall (`geometry.surface: smooth`, the default: a sub-voxel "
+         "surface, porosph.geometry.surface) unless a row says half-way (the voxels' "
+         "staircase, where halfway bounce-back puts it). lbmpy 2.0: D3Q19 TRT (magic "
          "parameter 3/16), halfway bounce-back, Guo forcing, on the same periodic voxels "
          "(benchmarks/peers/lbmpy_voxels.py), its kernels serial (lbmpy's default) unless a row "
          "says otherwise, so its wall times are a serial code's against porosph's two threads. "
@@ -418,65 +431,94 @@ def report():
               "`geometry: {type: lattice}` builds), written as a TIFF stack and read by `ct`; "
               f"porosity {LATTICE_PHI}, force along z. At one voxel per particle both runs "
               "have the same particles: they differ only in the wall, exact spheres against the "
-              "voxels' staircase. Reference: Zick & Homsy (1982) where tabulated, porosph's "
-              "Stokes reference otherwise.", "",
-              "| lattice | voxel porosity | reference k (m^2) | analytic | ct (voxels) | "
-              "ct - analytic | lbmpy (same voxels) | ct - lbmpy | ct wall s |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "wall reconstructed from the voxels, smooth (the default) or half-way (the "
+              "staircase). Reference: Zick & Homsy (1982) where tabulated, porosph's Stokes "
+              "reference otherwise.", "",
+              "| lattice | voxel porosity | reference k (m^2) | analytic | ct smooth | "
+              "ct smooth - analytic | ct half-way - analytic | lbmpy (same voxels) | "
+              "ct smooth - lbmpy | ct wall s |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
         for lat, r in d["rows"].items():
             L.append(f"| {lat.upper()} | {r['voxel_porosity']:.4f} | {_mt(r['reference'])} | "
                      f"{_pc(r['analytic_vs_reference'])} | {_pc(r['ct_vs_reference'])} | "
-                     f"{_pc(r['ct_vs_analytic'])} | {_pc(r.get('lbmpy_vs_reference'))} | "
+                     f"{_pc(r['ct_vs_analytic'])} | {_pc(r.get('halfway_vs_analytic'))} | "
+                     f"{_pc(r.get('lbmpy_vs_reference'))} | "
                      f"{_pc(r.get('ct_vs_lbmpy'))} | {r['ct']['wall_s']:.0f} |")
         dv = [r["ct_vs_analytic"] for r in d["rows"].values()]
-        dl = [r["ct_vs_lbmpy"] for r in d["rows"].values() if "ct_vs_lbmpy" in r]
+        dh = [r["halfway_vs_analytic"] for r in d["rows"].values() if "halfway_vs_analytic" in r]
         el = [r["lbmpy_vs_reference"] for r in d["rows"].values() if "lbmpy_vs_reference" in r]
-        L += ["", "Columns analytic, ct and lbmpy: the error against the reference.", "",
-              f"The voxelised cells come out {_pc(min(dv))} to {_pc(max(dv))} from the analytic "
-              "geometry at the same particles, outside the 2% aimed at; bounce-back on the same "
-              f"voxels is {_pc(min(el))} to {_pc(max(el))} from the reference, and porosph is "
-              f"{_pc(min(dl))} to {_pc(max(dl))} from it. The staircase itself costs "
-              "bounce-back a few per cent at 48 voxels per cell; porosph loses more, because "
-              "of the wall distance it takes from the voxels (below, \"What the voxels' wall "
-              "distance costs\", where measured).", ""]
+        cr = [r["ct_vs_reference"] for r in d["rows"].values() if r.get("ct_vs_reference")]
+        ok = max(abs(v) for v in dv) <= 0.02
+        L += ["", "Columns analytic, ct smooth and lbmpy: the error against the reference.", "",
+              f"With the smooth wall the voxelised cells come out {_pc(min(dv))} to "
+              f"{_pc(max(dv))} from the analytic geometry at the same particles, "
+              + ("within" if ok else "outside") + " the 2% aimed at, and "
+              f"{_pc(min(cr))} to {_pc(max(cr))} from the reference"
+              + (f"; the staircase (half-way wall) costs {_pc(min(dh))} to {_pc(max(dh))}"
+                 if dh else "")
+              + f". Halfway bounce-back on the same voxels is {_pc(min(el))} to "
+              f"{_pc(max(el))} from the reference." if el else "", ""]
     d = _load("surface")
     if d:
-        L += ["## What the voxels' wall distance costs", "",
-              "The same ct runs of the voxelised cells (force along z) with the wall distance "
-              "of the distance transforms (half a voxel less than the distance to the nearest "
-              "voxel centre of the other phase) and with the lattice's exact signed distance "
-              "tabulated at the same voxel centres: same particles, same tabulation and "
-              "interpolation, only the distance values differ.", "",
-              "| lattice | voxels per cell | ct (distance transforms) | ct (exact distance at "
-              "the voxel centres) | ct (distance to the link-midpoint surface) | lbmpy (same "
-              "voxels) |", "|---|---|---|---|---|---|"]
+        L += ["## What the wall estimate costs", "",
+              "The ct runs of the voxelised cells at 24 voxels per cell (force along z) with "
+              "the smooth wall (porosph.geometry.surface: the curvature-corrected level set of "
+              "the segmentation smoothed by a Gaussian of 1.5 voxels, the exact distance to its "
+              "triangulation), with the half-way wall (distance transforms: half a voxel less "
+              "than the distance to the nearest voxel centre of the other phase) and with the "
+              "lattice's exact signed distance tabulated at the same voxel centres: same "
+              "particles, same tabulation and interpolation, only the distance values differ.",
+              "",
+              "| lattice | voxels per cell | ct smooth | ct half-way | ct exact distance at "
+              "the voxel centres | lbmpy (same voxels) | wall shift the image's voxel count "
+              "implies |", "|---|---|---|---|---|---|---|"]
+        de = d["rows"].get("distance_error", {})
         for key, r in d["rows"].items():
             if key == "distance_error":
                 continue
-            L.append(f"| {r['lattice'].upper()} | {r['n']} | {_pc(r['voxels_vs_analytic'])} | "
+            shift = de.get(f"{r['lattice']}_{r['n']}", {}).get("image_shift_voxels")
+            L.append(f"| {r['lattice'].upper()} | {r['n']} | {_pc(r['smooth_vs_analytic'])} | "
+                     f"{_pc(r['halfway_vs_analytic'])} | "
                      f"{_pc(r['exact_distance_vs_analytic'])} | "
-                     f"{_pc(r['link_midpoints_vs_analytic'])} | "
-                     f"{_pc(r.get('lbmpy_vs_analytic'))} |")
-        L += ["", "Each column: k against the analytic lattice run at the same resolution."]
-        L.append("")
-    if d:
-        de = d["rows"].get("distance_error", {})
+                     f"{_pc(r.get('lbmpy_vs_analytic'))} | "
+                     + ("" if shift is None else f"{shift:+.3f} voxel") + " |")
+        L += ["", "Each k column: against the analytic lattice run at the same resolution. The "
+              "last column: (voxel porosity - porosity) / (wall area per voxel), how far the "
+              "voxel count alone moves the wall (positive: into the solid).", ""]
         if de:
-            rms = [v["rms_voxels"] for v in de.values()]
-            mean = [abs(v["mean_voxels"]) for v in de.values()]
-            ang = [v["normal_rms_degrees"] for v in de.values()]
-            L += [f"The distance transforms' estimate is off by {min(rms):.2f} to {max(rms):.2f} "
-                  "voxel (rms over the voxel centres within 2.5 voxels of the spheres, the three "
-                  f"cells at 24 and 48 voxels per cell, mean within {max(mean):.2f} voxel) at "
-                  "both resolutions, and the normals of its gradient by "
-                  f"{min(ang):.0f} to {max(ang):.0f} degrees (rms)."]
+            L += ["Wall distance at the voxel centres within 2.5 voxels of the spheres against "
+                  "the exact one (voxels; normals of the central-difference gradients, rms "
+                  "degrees):", "",
+                  "| cell | half-way rms | half-way mean | half-way normals | smooth rms | "
+                  "smooth mean | smooth normals |", "|---|---|---|---|---|---|---|"]
+            for k, v in de.items():
+                h, sm = v["halfway"], v["smooth"]
+                L.append(f"| {k.replace('_', ' ').upper()} | {h['rms_voxels']:.3f} | "
+                         f"{h['mean_voxels']:+.3f} | {h['normal_rms_degrees']:.1f} | "
+                         f"{sm['rms_voxels']:.3f} | {sm['mean_voxels']:+.3f} | "
+                         f"{sm['normal_rms_degrees']:.1f} |")
+            L.append("")
         ex = [abs(r["exact_distance_vs_analytic"]) for k, r in d["rows"].items()
               if k != "distance_error"]
         L += [f"The exact distance tabulated at the same voxel centres brings ct within "
-              f"{max(ex):.2%} of the analytic run: the ct - analytic gap is the distance "
-              "estimate, not the particles, the tabulation or the staircase. The distance to the surface through the pore-solid "
-              "link midpoints (marching cubes on the segmentation, the surface bounce-back's "
-              "links imply) is the candidate measured beside it; it is not the default.", ""]
+              f"{max(ex):.2%} of the analytic run: the ct - analytic gap is the wall distance "
+              "estimate, not the particles, the tabulation or the interpolation."]
+        if de:
+            hr = [v["halfway"]["rms_voxels"] for v in de.values()]
+            sr = [v["smooth"]["rms_voxels"] for v in de.values()]
+            L += [f"The smooth wall's distance is off by {min(sr):.2f} to {max(sr):.2f} voxel "
+                  f"(rms), the half-way wall's by {min(hr):.2f} to {max(hr):.2f}."]
+            rows24 = [r for k, r in d["rows"].items() if k != "distance_error"]
+            same = all(np.sign(r["smooth_vs_analytic"])
+                       == np.sign(de[f"{r['lattice']}_{r['n']}"]["image_shift_voxels"])
+                       for r in rows24)
+            if same:
+                L += ["What the smooth wall leaves at 24 voxels per cell follows the image "
+                      "itself: each cell's k error has the sign of the wall shift its voxel "
+                      "count implies (a sphere's voxel count differs from its volume by a "
+                      "lattice-point discrepancy that no reconstruction from the image can "
+                      "know)."]
+        L.append("")
     for part, title in (("pack", "Random pack of overlapping spheres against lbmpy"),
                         ("anisotropic", "Anisotropic pack (ellipsoids stretched along z)")):
         d = _load(part)
@@ -519,10 +561,10 @@ def report():
               "solid unless a row says otsu; the rows at 3 voxels per particle use the first "
               "99^3 voxels (a multiple of 3). Mirror flow: the sample reflected along each "
               "solve's flow axis (200 x 100 x 100 voxels per solve).", "",
-              "| row | voxels per particle | threshold | faces | porosity | connected | "
+              "| row | voxels per particle | threshold | faces | wall | porosity | connected | "
               "fluid particles | k_xx | k_yy | k_zz | k_xy | k_xz | k_yz | symmetry error | "
               "wall s | peak GiB |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for name, r in d["rows"].items():
             if name.startswith("lbmpy"):
                 continue
@@ -530,6 +572,7 @@ def report():
             P = np.array(ps["tensor"], float)
             faces = "mirrored along flow" if g.get("mirror") else "periodic"
             L.append(f"| {name} | {g['voxels_per_particle']} | {g['threshold']} | {faces} | "
+                     f"{_wall(r)} | "
                      f"{ps['porosity']:.4f} | {ps['connected_porosity']:.4f} | "
                      f"{ps['n_fluid']:,} | {P[0, 0]:.4g} | {P[1, 1]:.4g} | {P[2, 2]:.4g} | "
                      f"{P[0, 1]:.2g} | {P[0, 2]:.2g} | {P[1, 2]:.2g} | "

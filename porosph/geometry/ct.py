@@ -21,9 +21,10 @@ and tifffile index it; here the image axes (z, y, x) map to the physical axes z,
    set of the Gaussian-smoothed segmentation, a sub-voxel surface (porosph.geometry.surface);
    ``surface: halfway``: Euclidean distance transforms (scipy.ndimage) of both phases, the
    wall half-way between a pore and a solid voxel centre (the voxels' staircase, where
-   halfway bounce-back puts it). Either way the sign is the voxel's phase. Particles sit at spacing ``voxels_per_particle`` x voxel_size;
-   a particle is fluid where the trilinear interpolation of that distance at its centre is
-   >= 0 (at one voxel per particle: the voxel's own phase).
+   halfway bounce-back puts it). Either way the sign is the voxel's phase. Particles sit at
+   spacing ``voxels_per_particle`` x voxel_size; a particle is fluid where the trilinear
+   interpolation of that distance at its centre is >= 0 (at one voxel per particle: the
+   voxel's own phase).
 """
 from __future__ import annotations
 
