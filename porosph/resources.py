@@ -47,9 +47,11 @@ MEMORY = {
     (3, "dynamic", "image"): (211e6, 3494.0),
 }
 # images: the geometry's own volumes per voxel (grey, phase, labels, two distance transforms and
-# the signed distance), inside the fitted per-site bytes at one voxel per particle and added for
-# the voxels beyond one per particle (voxels_per_particle > 1)
-IMAGE_BYTES_PER_VOXEL = 40.0
+# the signed distance: 40 bytes; the smooth wall's smoothed indicator, level function, gradient,
+# curvature and one temporary while it is built, porosph.geometry.surface: 64 more), inside the
+# fitted per-site bytes at one voxel per particle and added for the voxels beyond one per
+# particle (voxels_per_particle > 1)
+IMAGE_BYTES_PER_VOXEL = 104.0
 # run.solver: steady, beyond the march's arrays, per fluid particle: the preconditioner with
 # the transients of its setup (AMG on the viscous operator, the Fourier symbol), the largest
 # excess of a steady run's peak memory over the march's, less the basis, in

@@ -40,6 +40,8 @@ SIGMA = 1.5
 # nearest triangle centroids searched per voxel centre (triangles of marching cubes lie inside
 # one voxel cube, so the nearest wall point's triangle is among the nearest few centroids)
 CANDIDATES = 12
+# voxel centres per batch of the nearest-triangle search
+CHUNK = 1 << 18
 # smallest distance (voxels) a voxel centre keeps from the wall, so that its sign is its phase
 MIN_DEPTH = 1e-3
 
@@ -69,9 +71,12 @@ def smooth_signed_distance(solid: np.ndarray, halfway: np.ndarray, band: float,
     if len(pts) == 0 or len(tri) == 0:
         return sd
     k = min(CANDIDATES, len(tri))
-    _, cand = cKDTree(tri.mean(axis=1)).query(pts, k=k)
-    cand = np.ascontiguousarray(np.asarray(cand, dtype=np.int64).reshape(len(pts), k))
-    dist = _nearest_triangle_distance(pts, tri, cand)
+    tree = cKDTree(tri.mean(axis=1))
+    dist = np.empty(len(pts))
+    for a in range(0, len(pts), CHUNK):          # the candidates' memory stays bounded
+        _, cand = tree.query(pts[a:a + CHUNK], k=k)
+        cand = np.ascontiguousarray(np.asarray(cand, dtype=np.int64).reshape(-1, k))
+        dist[a:a + CHUNK] = _nearest_triangle_distance(pts[a:a + CHUNK], tri, cand)
     s = np.where(solid[near], -1.0, 1.0)
     other = np.abs(halfway[near]) + 0.5      # distance to the nearest centre of the other phase
     agree = np.sign(phi[near]) == s
