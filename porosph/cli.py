@@ -107,6 +107,37 @@ def cmd_study(a):
     return 0
 
 
+def cmd_regimes(a):
+    """A study of fluid.reynolds on one config with the regimes report."""
+    import numpy as np
+    from porosph.config import load_yaml
+    from porosph.schema import ConfigError
+    from porosph.study import Study
+    if a.re:
+        res = [float(v) for v in a.re]
+    else:
+        lo, hi = a.re_range
+        if not 0 < lo < hi:
+            raise ConfigError(f"--re-range {lo:g} {hi:g}: allowed 0 < low < high")
+        n = max(2, int(round(np.log10(hi / lo) * a.per_decade)) + 1)
+        res = [float(f"{v:.4g}") for v in np.geomspace(lo, hi, n)]
+    bad = [v for v in res if not v > 0]
+    if bad or len(res) < 2:
+        raise ConfigError(f"--re {' '.join(f'{v:g}' for v in res)}: allowed at least two "
+                          "Reynolds numbers, each > 0")
+    name = Path(a.config).stem
+    spec = {"name": f"{name}_regimes", "base": str(Path(a.config).resolve()),
+            "sweep": {"product": {"fluid.reynolds": res}}, "case_name": "re{fluid.reynolds}",
+            "reference": "none", "report": [{"type": "regimes"}]}
+    load_yaml(Path(a.config))                       # a missing or broken file: named here
+    st = Study(spec, src=a.config)
+    out = Path(a.out) if a.out else Path("runs") / f"{name}_regimes"
+    st.run(out, workers=a.workers, resume=not a.fresh, quiet=a.quiet)
+    print(f"{len(res)} Reynolds numbers: {out / 'regimes.csv'}, {out / 'regimes.json'}, "
+          f"{out / 'regimes.md'}, {out / 'regimes.png'}")
+    return 0
+
+
 def cmd_plugins(a):
     from porosph.plugins import CATEGORIES, get_manager
     pm = get_manager()
@@ -177,6 +208,20 @@ def main(argv=None):
     st.add_argument("--fresh", action="store_true", help="recompute every case")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(fn=cmd_study)
+    rg = sub.add_parser("regimes", help="flow regimes of a config over the Reynolds number "
+                                        "(creeping, weak inertia, Forchheimer, unsteady): "
+                                        "porosph regimes CONFIG --out DIR")
+    rg.add_argument("config")
+    rg.add_argument("--out", help="output folder (default runs/<config name>_regimes)")
+    rg.add_argument("--re", nargs="+", help="the Reynolds numbers (fluid.reynolds) to run")
+    rg.add_argument("--re-range", nargs=2, type=float, default=(1e-3, 1e2),
+                    metavar=("LOW", "HIGH"), help="log-spaced Reynolds numbers from LOW to HIGH "
+                                                  "(default 1e-3 1e2) when --re is not given")
+    rg.add_argument("--per-decade", type=int, default=2, help="points per decade (default 2)")
+    rg.add_argument("--workers", type=int, help="cases in parallel (default: auto)")
+    rg.add_argument("--fresh", action="store_true", help="recompute every case")
+    rg.add_argument("--quiet", action="store_true", help="no progress lines")
+    rg.set_defaults(fn=cmd_regimes)
     ins = sub.add_parser("inspect", help="what a case is before it runs (porosity, "
                                          "percolation, thin pores, memory, time; pictures of "
                                          "images): porosph inspect CONFIG")

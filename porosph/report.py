@@ -282,6 +282,106 @@ def permeability_vs_key(study, rows, out, spec):
     return _finish(fig, ax, out, spec, "permeability_vs_key.png")
 
 
+def _history(path: Path):
+    """(times, U) from a run's history.csv, or None."""
+    if not path.exists():
+        return None
+    t, u = [], []
+    with open(path) as fh:
+        for r in csv.DictReader(fh):
+            t.append(float(r["time"]))
+            u.append(float(r["U"]))
+    return (np.array(t), np.array(u)) if t else None
+
+
+def regimes(study, rows, out, spec):
+    """The flow regimes of a sweep of fluid.reynolds (porosph.analysis.regimes): regimes.csv
+    (one row per Reynolds number), regimes.json (the intrinsic k, the fits, the transitions),
+    regimes.md (the dimensionless table) and regimes.png (k_app / k against Re, the regimes
+    shaded, the fitted laws drawn)."""
+    import json
+    from porosph.analysis.regimes import Point, RegimeError, classify
+    from porosph.io import atomic_write_text
+    from porosph.scene import Scene
+    pts = []
+    for r in rows:
+        d = out / "cases" / r["case"]
+        sj = d / "summary.json"
+        s = json.loads(sj.read_text()) if sj.exists() else {}
+        pts.append(Point(re=float(r["reynolds"]), k_app=float(r["permeability"]),
+                         superficial_velocity=float(s.get("superficial_velocity") or 0.0),
+                         mode=s.get("mode", ""), converged=str(r["converged"]) in ("True", "true", "1"),
+                         case=r["case"], history=_history(d / "history.csv")))
+    cfg = study.cases[0].config
+    geo = Scene.from_config(cfg).geometry
+    scales = geo.flow_scales()
+    fl = cfg["fluid"]
+    try:
+        m = classify(pts, scales.length, fl["density"], fl["dynamic_viscosity"])
+    except RegimeError as e:
+        raise ConfigError(f"{study.src or 'study'}: report regimes: {e}") from None
+    m["reynolds_definition"] = scales.definition
+    atomic_write_text(out / "regimes.json", json.dumps(m, indent=2, default=float) + "\n")
+    lines = ["re,k_app,k_app_over_k,mode,regime,case"]
+    for p in m["points"]:
+        ratio = "" if p["k_app_over_k"] is None else f"{p['k_app_over_k']:.8g}"
+        lines.append(f"{p['re']:.8g},{p['k_app']:.8g},{ratio},{p['mode']},{p['regime']},"
+                     f"{p['case']}")
+    atomic_write_text(out / "regimes.csv", "\n".join(lines) + "\n")
+    k = m["intrinsic_permeability"]
+    md = [f"# Flow regimes: {study.spec['name']}", "",
+          f"{scales.definition}; intrinsic k = {k:.5g} m^2 (the creeping limit of the sweep).",
+          "", "| quantity | value |", "|---|---|"]
+    for t in m["transitions"]:
+        md.append(f"| Re from {t['from']} to {t['to']} | {t['re']:.3g} (between "
+                  f"{t['between'][0]:.3g} and {t['between'][1]:.3g}) |")
+    wi = m.get("weak_inertia")
+    if wi:
+        se = f" +- {wi['b_se']:.2g}" if wi["b_se"] is not None else ""
+        md.append(f"| weak inertia b (k/k_app - 1 = b Re^2) | {wi['b']:.4g}{se} "
+                  f"(Re {wi['re_range'][0]:.3g} to {wi['re_range'][1]:.3g}) |")
+    fo = m.get("forchheimer")
+    if fo:
+        se = (f" +- {fo['beta_se'] * scales.length:.2g}" if fo["beta_se"] is not None else "")
+        md.append(f"| Forchheimer beta l (1/k_app = 1/k_F + beta rho U / mu) | "
+                  f"{fo['beta_times_length']:.4g}{se} (Re {fo['re_range'][0]:.3g} to "
+                  f"{fo['re_range'][1]:.3g}) |")
+    un = m.get("unsteady")
+    if un:
+        md.append(f"| unsteady above Re | {un['onset_re_above']:.3g}; Strouhal "
+                  + ", ".join(f"{v:.3g}" for v in un["strouhal"]) + " |")
+    atomic_write_text(out / "regimes.md", "\n".join(md) + "\n")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colours = {"creeping": "#d9f0d3", "weak_inertia": "#fee8c8", "forchheimer": "#fdd0a2",
+               "unsteady": "#dadaeb", "not_converged": "#eeeeee"}
+    P = m["points"]
+    edges = [P[0]["re"] / 1.5] + [math.sqrt(a["re"] * b["re"]) for a, b in zip(P, P[1:])] \
+        + [P[-1]["re"] * 1.5]
+    for i, p in enumerate(P):
+        ax.axvspan(edges[i], edges[i + 1], color=colours.get(p["regime"], "#ffffff"), lw=0)
+    re = np.array([p["re"] for p in P])
+    ratio = np.array([np.nan if p["k_app_over_k"] is None else p["k_app_over_k"] for p in P])
+    ax.plot(re, ratio, "ko", ms=4, label="porosph")
+    grid = np.geomspace(re.min(), re.max(), 200)
+    if wi:
+        ax.plot(grid, 1 / (1 + wi["b"] * grid ** 2), "C1-", lw=1, label="k/k_app = 1 + b Re^2")
+    if fo:
+        U = grid * fl["dynamic_viscosity"] / (fl["density"] * scales.length)
+        kF = fo["k_F"] or k
+        ax.plot(grid, 1 / (k / kF + fo["beta"] * k * fl["density"] * U
+                           / fl["dynamic_viscosity"]), "C3--", lw=1, label="Forchheimer")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_ylim(min(np.nanmin(ratio) * 0.8, 0.9), 1.1)
+    ax.set_xlabel(scales.definition.split("(")[0].strip())
+    ax.set_ylabel("k_app / k")
+    for name, c in colours.items():
+        if any(p["regime"] == name for p in P):
+            ax.plot([], [], "s", color=c, ms=10, label=name.replace("_", " "))
+    return _finish(fig, ax, out, spec, "regimes.png")
+
+
 PLOTS = {"permeability_vs_porosity": permeability_vs_porosity,
          "error_vs_wall_time": error_vs_wall_time, "convergence": convergence, "rev": rev,
-         "permeability_vs_key": permeability_vs_key}
+         "permeability_vs_key": permeability_vs_key, "regimes": regimes}

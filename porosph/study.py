@@ -140,6 +140,12 @@ class Study:
             need = []
             if r["type"] == "rev":
                 need = ["geometry.crop"]
+            elif r["type"] == "regimes":
+                need = ["fluid.reynolds"]
+                if swept - {"fluid.reynolds"}:
+                    raise ConfigError(f"{where}report[{i}] (regimes): sweeps fluid.reynolds "
+                                      "alone (one geometry, one fluid); this study also sweeps "
+                                      + ", ".join(sorted(swept - {"fluid.reynolds"})))
             elif r["type"] == "permeability_vs_key":
                 if not r.get("key"):
                     raise ConfigError(f"{where}report[{i}]: permeability_vs_key needs key: the "

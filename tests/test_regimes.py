@@ -1,0 +1,150 @@
+"""The regime map (porosph.analysis.regimes) from points of known laws: the intrinsic k, the
+regimes, the weak-inertia coefficient, the Forchheimer beta, the transitions and the
+unsteady signature of a history, and points it refuses."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from porosph.analysis.regimes import (Point, RegimeError, classify, intrinsic_permeability,
+                                      unsteady_signature)
+
+K, L, RHO, MU = 2.0e-10, 1.0e-4, 1000.0, 1.0e-3
+
+
+def law(re, b, re_t):
+    """k / k_app - 1: b Re^2 up to re_t (weak inertia), continued linearly above it
+    (Forchheimer: 1/k_app = 1/k + beta rho U / mu with beta = b re_t L / k)."""
+    return b * re * re if re <= re_t else b * re_t * re
+
+
+def points(res, b=0.01, re_t=3.0):
+    out = []
+    for re in res:
+        U = re * MU / (RHO * L)
+        out.append(Point(re=re, k_app=K / (1.0 + law(re, b, re_t)), superficial_velocity=U,
+                         case=f"re{re:g}"))
+    return out
+
+
+def test_regimes_fits_and_transitions_of_known_laws():
+    res = list(np.geomspace(1e-3, 100.0, 26))
+    m = classify(points(res), L, RHO, MU)
+    assert m["intrinsic_permeability"] == pytest.approx(K, rel=1e-6)
+    reg = {p["re"]: p["regime"] for p in m["points"]}
+    for re, r in reg.items():
+        d = 1 - 1 / (1 + law(re, 0.01, 3.0))
+        if d <= 0.0099:
+            assert r == "creeping", (re, r)
+        elif 1.05 * math.sqrt(0.01 / 0.01) < re < 3.0 / 1.5:
+            assert r == "weak_inertia", (re, r)
+        elif re > 3.0 * 1.6:
+            assert r == "forchheimer", (re, r)
+    assert m["weak_inertia"]["b"] == pytest.approx(0.01, rel=0.05)
+    fo = m["forchheimer"]
+    assert fo["beta"] == pytest.approx(0.01 * 3.0 * L / K, rel=0.02)
+    assert fo["beta_times_length"] == pytest.approx(fo["beta"] * L)
+    kinds = [(t["from"], t["to"]) for t in m["transitions"]]
+    assert kinds == [("creeping", "weak_inertia"), ("weak_inertia", "forchheimer")]
+    # creeping ends where b Re^2 = 1%: Re = 1
+    assert 0.6 < m["transitions"][0]["re"] < 1.6
+
+
+def test_intrinsic_k_from_points_already_off_by_a_little():
+    """The lowest point at Re 0.5 is 0.25% low; the Re^2 fit recovers k within 1e-6."""
+    k, se = intrinsic_permeability(points([0.5, 0.7, 1.0, 1.4], b=0.01, re_t=100.0))
+    assert k == pytest.approx(K, rel=1e-6) and se is not None
+
+
+def test_unsteady_history_periodic_chaotic_and_settling():
+    t = np.linspace(0.0, 100.0, 4001)
+    per = unsteady_signature(t, 1.0 + 0.05 * np.sin(2 * np.pi * 1.3 * t))
+    assert per["kind"] == "periodic" and per["frequency"] == pytest.approx(1.3, abs=0.03)
+    assert per["fluctuation"] == pytest.approx(0.05 / math.sqrt(2), rel=0.05)
+    rng = np.random.default_rng(3)
+    noise = unsteady_signature(t, 1.0 + 0.02 * rng.standard_normal(t.size))
+    assert noise["kind"] == "chaotic"
+    assert unsteady_signature(t, 1.0 - np.exp(-t / 5.0)) is None          # settling
+    assert unsteady_signature(t, np.full(t.size, 2.0)) is None            # steady
+
+
+def test_an_unsteady_run_is_not_reported_as_steady():
+    pts = points([1e-3, 1e-2, 0.1, 1.0])
+    t = np.linspace(0.0, 50.0, 2001)
+    U = pts[-1].superficial_velocity
+    pts.append(Point(re=30.0, k_app=0.5 * K, superficial_velocity=U, converged=False,
+                     history=(t, U * (1 + 0.1 * np.sin(2 * np.pi * 0.4 * t))), case="re30"))
+    m = classify(pts, L, RHO, MU)
+    last = m["points"][-1]
+    assert last["regime"] == "unsteady" and last["unsteady"]["kind"] == "periodic"
+    assert m["unsteady"]["strouhal"][0] == pytest.approx(0.4 * L / U, rel=0.05)
+    assert m["transitions"][-1]["to"] == "unsteady"
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.sampled_from([0.0, -1.0, math.nan, math.inf]))
+def test_bad_points_are_refused_with_the_case_named(bad):
+    pts = points([0.01, 0.1])
+    pts[1].re = bad
+    with pytest.raises(RegimeError, match="case re0.1: Reynolds number"):
+        classify(pts, L, RHO, MU)
+    with pytest.raises(RegimeError, match="at least two"):
+        classify(points([0.01]), L, RHO, MU)
+
+
+CYL = ("dimension: 2\n"
+       "geometry: {type: cylinders, arrangement: square, cell_size: 1.0e-3, "
+       "solid_fraction: 0.2}\nresolution: 16\n"
+       "fluid: {body_force: [1.0, 0.0], reynolds: 0.01}\n")
+
+
+def _regimes(tmp_path, run, res):
+    import csv
+    import json
+    from porosph.cli import main
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(CYL + run)
+    out = tmp_path / "r"
+    assert main(["regimes", str(cfg), "--out", str(out), "--re", *res, "--quiet",
+                 "--workers", "1"]) == 0
+    rows = list(csv.DictReader(open(out / "regimes.csv")))
+    return rows, json.loads((out / "regimes.json").read_text()), out
+
+
+def test_porosph_regimes_on_creeping_points(tmp_path):
+    """Two creeping runs of a square array: both creeping, k the creeping limit (their k_app
+    differ by 5e-7), the files written."""
+    rows, m, out = _regimes(tmp_path, "run: {stop: steady, tolerance: 1.0e-5}\n",
+                            ["0.001", "0.01"])
+    assert [r["regime"] for r in rows] == ["creeping", "creeping"]
+    assert all(abs(float(r["k_app_over_k"]) - 1) < 1e-5 for r in rows)
+    assert m["transitions"] == [] and "Re = U d / nu" in m["reynolds_definition"]
+    assert (out / "regimes.png").stat().st_size > 0 and (out / "regimes.md").exists()
+
+
+@pytest.mark.slow
+def test_porosph_regimes_maps_a_cylinder_array(tmp_path):
+    """`porosph regimes` on a 2D square array at 16 across, eulerian by Newton's method:
+    measured k_app / k 1.000, 1.000, 0.990 at Re 3.0 and 0.945 at Re 7.6; creeping, then
+    weak inertia, with b fitted."""
+    rows, m, out = _regimes(tmp_path, "run: {stop: steady, tolerance: 1.0e-5, mode: eulerian, "
+                                      "solver: steady}\n", ["0.001", "0.01", "3", "8"])
+    assert [r["regime"] for r in rows][:2] == ["creeping", "creeping"]
+    ratio = [float(r["k_app_over_k"]) for r in rows]
+    assert abs(ratio[0] - 1) < 1e-4 and ratio[-1] < ratio[-2] < 1.0
+    assert rows[-1]["regime"] == "weak_inertia" and m["weak_inertia"]["b"] > 0
+    assert m["transitions"][0]["from"] == "creeping"
+    assert all(r["mode"] == "eulerian" for r in rows)
+
+
+def test_porosph_regimes_refuses_bad_reynolds_numbers(tmp_path, capsys):
+    from porosph.cli import main
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("dimension: 2\ngeometry: {type: cylinders, cell_size: 1.0e-3, "
+                   "solid_fraction: 0.2}\nresolution: 16\nfluid: {body_force: [1.0, 0.0]}\n")
+    assert main(["regimes", str(cfg), "--re", "0.1", "-1"]) == 2
+    assert "allowed at least two Reynolds numbers, each > 0" in capsys.readouterr().err
+    assert main(["regimes", str(tmp_path / "missing.yaml"), "--re", "0.1", "1"]) == 2
