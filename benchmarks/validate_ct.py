@@ -73,6 +73,15 @@ if exact:
         return np.ascontiguousarray(geo.signed_distance(pts).reshape(n, n, n) * n * h)
     ct.signed_distance_voxels = exact_sd
     cfg["geometry"]["surface"] = "halfway"     # the tabulated values as they are
+exact_pack = cfg.pop("_exact_pack_distance", None)
+if exact_pack:
+    # diagnostic: the pack's exact signed distance at the voxel centres (exact in the pore,
+    # a lower bound of the depth in the solid) in place of the estimate from the voxels
+    from porosph.analysis.samples import pack_signed_distance
+    from porosph.geometry import ct
+    sd_exact = pack_signed_distance(**exact_pack)
+    ct.signed_distance_voxels = lambda solid, h, margin: sd_exact * h
+    cfg["geometry"]["surface"] = "halfway"     # the tabulated values as they are
 r = pph.run(cfg, quiet=True)
 t = r.tensor
 ref = None
@@ -256,6 +265,17 @@ def _pack_part(spec, name):
             row["tensor_vs_lbmpy"] = float(np.linalg.norm(P - K) / np.linalg.norm(K))
             w = np.linalg.eigvalsh(0.5 * (K + K.T))[::-1]
             row["lbmpy_principal"] = [float(v) for v in w]
+        if name == "pack" and list(spec["semi_axes"]) == [1.0, 1.0, 1.0]:
+            # the wall estimates against the pack's exact distance, force along x
+            ex = porosph_row(dict(ct_config(tif, voxel, directions=("x",)),
+                                  _exact_pack_distance={"n": spec["n"],
+                                                        "porosity": spec["porosity"],
+                                                        "radius": spec["radius"],
+                                                        "seed": spec["seed"]}))
+            hw = porosph_row(ct_config(tif, voxel, directions=("x",), surface="halfway"))
+            row["exact_distance_kxx"] = ex["k"]
+            row["halfway_kxx"] = hw["k"]
+            row["exact_distance_wall_s"] = ex["wall_s"]
         rows[name] = row
         print(f"{name}: porosph diag {np.diag(np.array(ps['tensor'])).tolist()} "
               + (f"vs lbmpy {row['diagonal_vs_lbmpy']}" if lbmpy else ""), flush=True)
@@ -551,6 +571,17 @@ def report():
                   + ", ".join(_pc(v) for v in r["diagonal_vs_lbmpy"])
                   + f"; whole tensor |K_porosph - K_lbmpy| / |K_lbmpy| = "
                   f"{r['tensor_vs_lbmpy']:.2%} (Frobenius)."]
+        if "exact_distance_kxx" in r:
+            P = np.array(ps["tensor"], float)
+            kx, kh = r["exact_distance_kxx"], r["halfway_kxx"]
+            L += ["", "The wall estimate, force along x, against the run with the pack's exact "
+                  "signed distance at the same voxel centres (porosph.analysis.samples."
+                  "pack_signed_distance: exact in the pore, the deepest grain's depth in the "
+                  f"solid): exact distance k_xx = {kx:.4g} m^2"
+                  + (f" ({_pc(kx / r['lbmpy_tensor'][0][0] - 1)} from lbmpy)"
+                     if "lbmpy_tensor" in r else "")
+                  + f"; smooth wall {_pc(P[0, 0] / kx - 1)}, half-way wall "
+                  f"{_pc(kh / kx - 1)} from it."]
         pd = ps["principal_directions"]
         L += ["", "porosph's principal directions (rows, largest value first): "
               + "; ".join("(" + ", ".join(f"{x:+.3f}" for x in v) + ")" for v in pd) + ".", ""]

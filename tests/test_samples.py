@@ -91,3 +91,20 @@ def test_pack_stretched_along_z_is_most_permeable_along_z(tmp_path):
     d = np.array(r.tensor["principal_directions"][0])
     assert abs(d[2]) > math.cos(math.radians(15))
     assert r.tensor["tensor_symmetry_error"] < 0.02
+
+
+def test_pack_signed_distance_is_the_image_and_exact_in_the_pore():
+    """Its sign is the pack's image; in the pore it equals the least distance to any grain of
+    the periodic pack, by brute force over every grain and its 27 images."""
+    from porosph.analysis.samples import pack_centres, pack_signed_distance
+    n, phi, r = 24, 0.5, 3.0
+    sd = pack_signed_distance(n, phi, r, seed=4)
+    img = sphere_pack(n, phi, r, seed=4)
+    assert np.array_equal(sd < 0, img.transpose(2, 1, 0) == SOLID)
+    c = pack_centres(n, phi, np.full(3, r), seed=4)
+    shifts = np.array([[i, j, k] for i in (-n, 0, n) for j in (-n, 0, n) for k in (-n, 0, n)])
+    allc = (c[:, None, :] + shifts[None]).reshape(-1, 3)
+    pts = np.indices((n, n, n)).reshape(3, -1).T + 0.5
+    brute = np.sqrt(((pts[:, None, :] - allc[None]) ** 2).sum(-1)).min(axis=1) - r
+    pore = brute > 0
+    assert np.allclose(sd.ravel()[pore], brute[pore], atol=1e-12)

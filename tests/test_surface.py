@@ -41,7 +41,7 @@ def _errors(kind, offset, size, tilt=(1.0, 0.3, 0.2)):
 
 @pytest.mark.parametrize("kind,size", [("sphere", 10.0), ("cavity", 12.0), ("slab", 7.0)])
 def test_smooth_wall_is_three_times_closer_than_the_staircase(kind, size):
-    """Measured rms 0.05-0.09 voxel (smooth) against 0.23-0.24 (half-way), mean within 0.04."""
+    """Measured rms 0.06-0.09 voxel (smooth) against 0.23-0.24 (half-way), mean within 0.04."""
     e, h, _, _ = _errors(kind, (0.31, 0.17, 0.43), size)
     rms, rms_h = np.sqrt(np.mean(e * e)), np.sqrt(np.mean(h * h))
     assert rms < 0.11 and rms < rms_h / 2.5, (rms, rms_h)

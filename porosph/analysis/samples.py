@@ -29,6 +29,29 @@ def lattice_voxels(lattice: str, n: int, porosity: float) -> np.ndarray:
     return np.where(solid, SOLID, PORE).astype(np.uint8)
 
 
+def pack_centres(n: int, porosity: float, semi_axes_voxels, seed: int = 0) -> np.ndarray:
+    """The grain centres of :func:`sphere_pack` (voxels, physical x, y, z)."""
+    volume = 4.0 / 3.0 * math.pi * float(np.prod(semi_axes_voxels))
+    count = max(1, int(round(-math.log(porosity) * n ** 3 / volume)))
+    return np.random.default_rng(seed).random((count, 3)) * n
+
+
+def pack_signed_distance(n: int, porosity: float, radius: float, seed: int = 0) -> np.ndarray:
+    """The signed distance (voxels, positive in the pore) at the voxel centres of a pack of
+    spheres (:func:`sphere_pack` with semi_axes 1), axes (x, y, z). In the pore it is exact:
+    the distance to a union of balls is the least distance to one of them. In the solid it is
+    the depth below the surface of the deepest ball containing the centre, a lower bound of the
+    depth (exact away from the rims where balls overlap)."""
+    from scipy.spatial import cKDTree
+    c = pack_centres(n, porosity, np.full(3, float(radius)), seed)
+    pts = np.indices((n, n, n)).reshape(3, -1).T + 0.5
+    k = min(16, len(c))
+    d, _ = cKDTree(c, boxsize=n).query(pts, k=k)
+    d = np.asarray(d).reshape(len(pts), k) - radius
+    out = np.where(d[:, 0] < 0, -np.max(np.where(d < 0, -d, 0.0), axis=1), d[:, 0])
+    return out.reshape(n, n, n)
+
+
 def sphere_pack(n: int, porosity: float, radius: float, seed: int = 0,
                 semi_axes=(1.0, 1.0, 1.0)) -> np.ndarray:
     """A periodic Boolean model: grains with centres uniform in the cube of ``n`` voxels
@@ -43,10 +66,7 @@ def sphere_pack(n: int, porosity: float, radius: float, seed: int = 0,
     if np.any(2 * (np.ceil(ax) + 1) + 1 > n):
         raise ValueError(f"grain semi-axes {ax.tolist()} voxels: too large for a box of {n} "
                          "voxels (a grain must not wrap onto itself)")
-    volume = 4.0 / 3.0 * math.pi * float(np.prod(ax))
-    count = max(1, int(round(-math.log(porosity) * n ** 3 / volume)))
-    rng = np.random.default_rng(seed)
-    centres = rng.random((count, 3)) * n
+    centres = pack_centres(n, porosity, ax, seed)
     solid = np.zeros((n, n, n), bool)            # (x, y, z) while drawing
     reach = np.ceil(ax).astype(int) + 1
     for c in centres:

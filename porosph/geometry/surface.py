@@ -34,9 +34,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-# Gaussian width (voxels) of the smoothed indicator. 1.5 voxels keeps the staircase's aliasing
-# below a few hundredths of a voxel; the curvature term removes the bias it brings.
-SIGMA = 1.5
+# Gaussian width (voxels) of the smoothed indicator. Measured against exact distances
+# (docs/choices.md, "Walls on images"): a wider Gaussian leaves less of the staircase's aliasing
+# on isolated smooth shapes (rms 0.10 voxel at 1.0, 0.07 at 1.5 on spheres of 10 voxels) but a
+# larger bias where walls crowd (the pore side of a random pack of grains of 6 voxels: +0.07
+# voxel at 1.0, +0.10 at 1.5, and k +3.7% against +5.1% from the run with the exact distance).
+SIGMA = 1.0
 # nearest triangle centroids searched per voxel centre (triangles of marching cubes lie inside
 # one voxel cube, so the nearest wall point's triangle is among the nearest few centroids)
 CANDIDATES = 12
@@ -99,6 +102,9 @@ def _level_function(f, sigma):
         kappa += 0.5 * (np.roll(g[a] / np.maximum(norm, 1e-300), -1, a)
                         - np.roll(g[a] / np.maximum(norm, 1e-300), 1, a))
     del g, norm
+    # |kappa| <= 1 / sigma: a level set of f is never sharper than the Gaussian itself, and
+    # where |grad f| vanishes (deep in a phase) the normal, hence kappa, is noise
+    np.clip(kappa, -1.0 / sigma, 1.0 / sigma, out=kappa)
     far = 1e-9                      # Phi^-1 within [-6, 6]: six sigma from any wall
     return sigma * ndtri(np.clip(f, far, 1.0 - far)) - 0.5 * sigma ** 2 * kappa
 
