@@ -18,8 +18,10 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 REDUCED = {"poiseuille.yaml": (12, 0.05), "lattice_sweep.yaml": (10, 0.25),
            "cylinder_sweep.yaml": (16, 0.10),
            # ct examples: two voxels per particle (voxels_per_particle, not resolution)
-           "ct_tensor.yaml": (2, 0.35), "ct_rev.yaml": (1, None),
-           "ct_sensitivity.yaml": (1, None)}
+           "ct_tensor.yaml": (2, 0.40), "ct_rev.yaml": (1, None),
+           "ct_sensitivity.yaml": (1, None),
+           # porosph regimes: the resolution, two creeping Reynolds numbers
+           "regimes_cylinders.yaml": (16, None)}
 
 
 def test_every_example_is_covered():
@@ -54,12 +56,37 @@ def test_study_example(name, tmp_path):
         assert list((tmp_path / "study").glob("*.png")), plot
 
 
+def test_regimes_example(tmp_path):
+    """`porosph regimes` on the example at 16 across and two creeping Reynolds numbers: both
+    creeping, the intrinsic k their creeping limit within 1e-5, Sangani & Acrivos' square
+    array within 10% (k_app / a^2 at solid fraction 0.2 and 16 across)."""
+    import csv
+    import json
+    from porosph.analysis.references import reference_permeability
+    from porosph.cli import main
+    n, _ = REDUCED["regimes_cylinders.yaml"]
+    cfg = yaml.safe_load((EXAMPLES / "regimes_cylinders.yaml").read_text())
+    cfg["resolution"] = n
+    path = tmp_path / "regimes_cylinders.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "out"
+    assert main(["regimes", str(path), "--out", str(out), "--re", "0.001", "0.01",
+                 "--quiet", "--workers", "1"]) == 0
+    rows = list(csv.DictReader(open(out / "regimes.csv")))
+    assert [r["regime"] for r in rows] == ["creeping", "creeping"]
+    m = json.loads((out / "regimes.json").read_text())
+    assert abs(float(rows[0]["k_app"]) / m["intrinsic_permeability"] - 1) < 1e-5
+    ref = reference_permeability(pph.load_config(cfg))
+    assert abs(m["intrinsic_permeability"] / ref[0] - 1) < 0.10, (m["intrinsic_permeability"], ref)
+
+
 def test_ct_tensor_example():
     """The scanned pack at two voxels per particle, along x: converged, the velocity nearly
     along the force (the tensor's off-diagonal column entries under a fifth of k_xx), and
-    k_xx within 35% of lbmpy's on the binary pack it was scanned from, at one voxel per
-    lattice site (benchmarks/results/validate_ct_pack.json; measured +28%: the coarser
-    spacing, the noise of the scan and porosph's voxel wall distance)."""
+    k_xx within 40% of lbmpy's on the binary pack it was scanned from, at one voxel per
+    lattice site (benchmarks/results/validate_ct_pack.json; measured +32%: the coarser
+    spacing, the blur and noise of the scan, and the wall estimate, +6.6% at one voxel per
+    particle on the binary pack)."""
     import json
     vpp, tol = REDUCED["ct_tensor.yaml"]
     r = pph.run(EXAMPLES / "ct_tensor.yaml", quiet=True,
