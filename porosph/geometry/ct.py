@@ -376,5 +376,6 @@ def porosph_geometries():
                              "smooth, the level set of the Gaussian-smoothed segmentation "
                              "(sub-voxel, porosph.geometry.surface); halfway, the staircase "
                              "half-way between the centres (as halfway bounce-back)"),
-    }, description="voxel images (micro-CT): segmentation, periodic percolation, distance "
-                   "transform walls", example=_ct_example)]
+    }, description="voxel images (micro-CT): segmentation, periodic percolation, sub-voxel "
+                   "walls from the smoothed segmentation (or the half-way staircase)",
+        example=_ct_example)]
