@@ -68,7 +68,8 @@ def smooth_signed_distance(solid: np.ndarray, halfway: np.ndarray, band: float,
     if np.all(phi > 0) or np.all(phi < 0):
         return sd                       # the smoothing removed every wall: half-way stands
     verts, faces, _, _ = marching_cubes(np.pad(phi, m, mode="wrap"), 0.0)
-    tri = np.ascontiguousarray(verts[faces] - m, dtype=np.float64)            # (t, 3, 3), index coordinates
+    # (triangles, corners, xyz) in voxel index coordinates (centre of voxel i at i)
+    tri = np.ascontiguousarray(verts[faces] - m, dtype=np.float64)
     near = np.abs(halfway) <= band
     pts = np.argwhere(near).astype(np.float64)
     if len(pts) == 0 or len(tri) == 0:
@@ -83,7 +84,7 @@ def smooth_signed_distance(solid: np.ndarray, halfway: np.ndarray, band: float,
     s = np.where(solid[near], -1.0, 1.0)
     other = np.abs(halfway[near]) + 0.5      # distance to the nearest centre of the other phase
     agree = np.sign(phi[near]) == s
-    mag = np.where(agree, np.minimum(dist, other), np.minimum(dist, other - 0.5))
+    mag = np.minimum(dist, np.where(agree, other, other - 0.5))
     # a centre on the wall keeps its phase: a solid particle never reads a distance >= 0
     mag = np.maximum(mag, MIN_DEPTH)
     sd[near] = s * mag
