@@ -94,13 +94,14 @@ class CT(Geometry):
         self.solid = mask | isolated
         self.connected_porosity = 1.0 - float(self.solid.mean())
         margin = 6 * self.k + 2
-        self.sd = signed_distance_voxels(self.solid, self.h, margin=margin)
+        sd = signed_distance_voxels(self.solid, 1.0, margin=margin)      # voxels
         if surface == "smooth":
             # the solid particles a wall model reads lie within a kernel support (3
             # spacings at most) of the wall: the smooth surface's distance there
             from porosph.geometry.surface import smooth_signed_distance
-            self.sd = smooth_signed_distance(self.solid, self.sd / self.h,
-                                             band=min(3 * self.k + 2, margin)) * self.h
+            sd = smooth_signed_distance(self.solid, sd, band=min(3 * self.k + 2, margin))
+        sd *= self.h
+        self.sd = sd
 
     # --- configuration -----------------------------------------------------------------
     @classmethod

@@ -17,6 +17,10 @@ set of the smoothed pore indicator instead:
    of multiple junctions: a level set approach", sec. 2). The level function
    phi = sigma Phi^-1(f) - sigma^2 kappa / 2 (voxels, positive in the pore) corrects both;
    kappa is the divergence of grad f / |grad f| by central differences.
+   That term holds for one wall. Where walls crowd (throats, the creases between grains) the
+   surface is then corrected so that it holds the image's pore volume at the scale of the
+   Gaussian: the smoothed volume fractions of the voxels it cuts must give f
+   (_volume_consistent).
 2. The zero set of phi as triangles (marching cubes, Lorensen & Cline 1987, scikit-image),
    periodic through a wrapped margin.
 3. At each voxel centre within ``band`` voxels of the staircase, the exact distance to the
@@ -40,6 +44,10 @@ from numba import njit, prange
 # larger bias where walls crowd (the pore side of a random pack of grains of 6 voxels: +0.07
 # voxel at 1.0, +0.10 at 1.5, and k +3.7% against +5.1% from the run with the exact distance).
 SIGMA = 1.0
+# steps of the volume correction (_volume_consistent)
+# steps of the volume correction (_volume_consistent): measured on packs of grains of 4-6
+# voxels, the pore-side bias goes from +0.07 to +0.04 voxel in 8 steps, 16 gain 0.005 more
+ITERATIONS = 8
 # nearest triangle centroids searched per voxel centre (triangles of marching cubes lie inside
 # one voxel cube, so the nearest wall point's triangle is among the nearest few centroids)
 CANDIDATES = 12
@@ -62,6 +70,7 @@ def smooth_signed_distance(solid: np.ndarray, halfway: np.ndarray, band: float,
     f = ndimage.gaussian_filter(pore, sigma, mode="wrap", truncate=4.0)
     del pore
     phi = _level_function(f, sigma)
+    phi = _volume_consistent(phi, f, sigma, ITERATIONS)
     del f
     m = int(np.ceil(band)) + 2
     sd = halfway.copy()
@@ -89,6 +98,33 @@ def smooth_signed_distance(solid: np.ndarray, halfway: np.ndarray, band: float,
     mag = np.maximum(mag, MIN_DEPTH)
     sd[near] = s * mag
     return sd
+
+
+def _volume_consistent(phi, f, sigma, iterations):
+    """Correct the level function ``phi`` (in place) so that the surface it draws holds, at
+    the scale of the Gaussian, the pore volume the image holds. The volume fractions of the
+    voxels that surface cuts, H = clip(phi + 1/2, 0, 1) (exact for a wall normal to an axis,
+    and for any plane wall in the mean over its position inside a voxel), smoothed by the same
+    Gaussian, must give the smoothed image ``f``: each step moves phi by the distance between
+    the two smoothed walls where both are plane, sigma (Phi^-1(f) - Phi^-1(G * H)), itself
+    smoothed by the Gaussian (a correction at the scale of the Gaussian, not of the voxels'
+    aliasing). The heat-kernel term of _level_function holds for one wall; where walls crowd
+    (throats, the creases between grains) it misplaces the surface by up to a tenth of a voxel,
+    and these steps remove most of that (docs/choices.md, "Walls on images")."""
+    from scipy import ndimage
+    from scipy.special import ndtri
+    far = 1e-6
+    cut = (f > 1e-3) & (f < 1.0 - 1e-3)        # within about three sigma of a wall
+    target = sigma * ndtri(np.clip(f, far, 1.0 - far))
+    for _ in range(iterations):
+        g = ndimage.gaussian_filter(np.clip(phi + 0.5, 0.0, 1.0), sigma, mode="wrap",
+                                    truncate=4.0)
+        np.clip(g, far, 1.0 - far, out=g)
+        g = target - sigma * ndtri(g)
+        g[~cut] = 0.0
+        phi += ndimage.gaussian_filter(g, sigma, mode="wrap", truncate=4.0)
+        del g
+    return phi
 
 
 def _level_function(f, sigma):
