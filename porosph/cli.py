@@ -107,16 +107,57 @@ def cmd_study(a):
     return 0
 
 
+def _reynolds_limit(path):
+    """The largest Reynolds number a config's particles resolve
+    (porosph.plan.resolved_reynolds_limit), known before anything runs; and its scene."""
+    import porosph as pph
+    from porosph.plan import resolved_reynolds_for
+    from porosph.plugins import get_manager
+    from porosph.scene import Scene
+    cfg = pph.load_config(path)
+    scene = Scene.from_config(cfg)
+    return resolved_reynolds_for(cfg, scene, get_manager()), scene
+
+
+def _resolved(path, res, limit, scene, skip):
+    """The Reynolds numbers of a map within ``limit``: those above are refused with the
+    spacing each would need, or left out with ``skip``."""
+    from porosph.schema import ConfigError
+    over = [v for v in res if v > limit]
+    if not over:
+        return res
+    need = ", ".join(f"Re {v:g}: dx <= {scene.dx * (limit / v) ** 0.5:.3g} m" for v in over)
+    what = (f"{path}: fluid.reynolds {', '.join(f'{v:g}' for v in over)} above "
+            f"{limit:.3g}, the largest whose wall layer (thickness l Re^-1/2; "
+            f"{scene.geometry.flow_scales().definition}) spans one kernel support at dx = "
+            f"{scene.dx:.3g} m; each needs a finer spacing ({need})")
+    keep = [v for v in res if v <= limit]
+    if not skip:
+        raise ConfigError(what + "; refine the resolution, lower --re, or pass "
+                          "--skip-unresolved to map only the resolved ones")
+    if len(keep) < 2:
+        raise ConfigError(what + "; fewer than two resolved Reynolds numbers are left")
+    print(f"porosph: left out {what}", file=sys.stderr)
+    return keep
+
+
 def cmd_regimes(a):
     """A study of fluid.reynolds on one config with the regimes report."""
     import numpy as np
     from porosph.config import load_yaml
     from porosph.schema import ConfigError
     from porosph.study import Study
+    load_yaml(Path(a.config))                       # a missing or broken file: named here
+    limit, scene = _reynolds_limit(a.config)
     if a.re:
         res = [float(v) for v in a.re]
     else:
-        lo, hi = a.re_range
+        # by default from the creeping range to the resolution's limit, at most 10^3
+        lo, hi = a.re_range if a.re_range else (1e-3, float(f"{min(1e3, limit):.3g}"))
+        if not a.re_range and hi <= 1e-2:
+            raise ConfigError(f"{a.config}: the particles resolve the wall layer only up to "
+                              f"Re {limit:.3g} (porosph.plan.resolved_reynolds_limit): no "
+                              "regime map; refine the resolution")
         if not 0 < lo < hi:
             raise ConfigError(f"--re-range {lo:g} {hi:g}: allowed 0 < low < high")
         n = max(2, int(round(np.log10(hi / lo) * a.per_decade)) + 1)
@@ -125,11 +166,11 @@ def cmd_regimes(a):
     if bad or len(res) < 2:
         raise ConfigError(f"--re {' '.join(f'{v:g}' for v in res)}: allowed at least two "
                           "Reynolds numbers, each > 0")
+    res = _resolved(a.config, res, limit, scene, a.skip_unresolved)
     name = Path(a.config).stem
     spec = {"name": f"{name}_regimes", "base": str(Path(a.config).resolve()),
             "sweep": {"product": {"fluid.reynolds": res}}, "case_name": "re{fluid.reynolds}",
             "reference": "none", "report": [{"type": "regimes"}]}
-    load_yaml(Path(a.config))                       # a missing or broken file: named here
     st = Study(spec, src=a.config)
     out = Path(a.out) if a.out else Path("runs") / f"{name}_regimes"
     st.run(out, workers=a.workers, resume=not a.fresh, quiet=a.quiet)
@@ -214,9 +255,14 @@ def main(argv=None):
     rg.add_argument("config")
     rg.add_argument("--out", help="output folder (default runs/<config name>_regimes)")
     rg.add_argument("--re", nargs="+", help="the Reynolds numbers (fluid.reynolds) to run")
-    rg.add_argument("--re-range", nargs=2, type=float, default=(1e-3, 1e2),
-                    metavar=("LOW", "HIGH"), help="log-spaced Reynolds numbers from LOW to HIGH "
-                                                  "(default 1e-3 1e2) when --re is not given")
+    rg.add_argument("--skip-unresolved", action="store_true",
+                    help="leave out the Reynolds numbers whose wall layer the particles do not "
+                         "resolve (they are refused otherwise)")
+    rg.add_argument("--re-range", nargs=2, type=float, default=None,
+                    metavar=("LOW", "HIGH"),
+                    help="log-spaced Reynolds numbers from LOW to HIGH when --re is not given "
+                         "(default from 1e-3 to the largest the resolution resolves, at most "
+                         "1e3)")
     rg.add_argument("--per-decade", type=int, default=2, help="points per decade (default 2)")
     rg.add_argument("--workers", type=int, help="cases in parallel (default: auto)")
     rg.add_argument("--fresh", action="store_true", help="recompute every case")

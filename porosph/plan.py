@@ -110,10 +110,46 @@ class Layout:
     reynolds_estimate: float        # a-priori Re (definition of fluid.reynolds)
     cell_reynolds_estimate: float   # a-priori U_peak h / nu
     velocity_scale: float           # a-priori peak speed, m/s
+    resolved_reynolds: float = math.inf   # the largest Re whose wall layer spans the support
 
     @property
     def fixed(self) -> bool:
         return self.mode in FIXED_MODES
+
+    def spacing_for(self, reynolds: float) -> float:
+        """The particle spacing (m) at which the wall layer of ``reynolds`` spans one kernel
+        support (resolved_reynolds_limit; the support scales with the spacing)."""
+        return self.dx * math.sqrt(self.resolved_reynolds / reynolds)
+
+
+def resolved_reynolds_limit(length: float, support: float) -> float:
+    """The largest Reynolds number (on the geometry's flow length l) whose viscous wall layer
+    the particles resolve. The layer that forms on the solid at high Re has the thickness
+    delta ~ l Re^(-1/2) (Schlichting & Gersten 2017, Boundary-Layer Theory, 9th ed., sec. 1.3);
+    it must span at least one kernel support rc, the distance over which SPH resolves a
+    gradient at all: Re <= (l / rc)^2. Below it the momentum, pressure and wall terms see the
+    layer with at least the particles a kernel sums over; above it they smear the layer and
+    the drag, hence k_app, is wrong by an amount no run can tell."""
+    return (length / support) ** 2
+
+
+def resolved_reynolds_for(cfg: dict, scene, pm) -> float:
+    """resolved_reynolds_limit of a config before any particle exists: with the kernel it
+    names; for ``kernel: auto`` the scheme's kernel for the mode run.mode names (fixed or
+    moving particles), or with ``run.mode: auto`` the wider support of the two (the
+    stricter limit, since the mode follows the Reynolds number)."""
+    scheme = pm.lookup("scheme", cfg["scheme"])
+    family = {"auto": None, "dynamic": "dynamic"}.get(cfg["run"]["mode"], "fixed")
+    kernels = scheme.mode_defaults["kernel"]
+    names = ([cfg["kernel"]["type"]] if cfg["kernel"]["type"] != "auto"
+             else [kernels[family]] if family else sorted(set(kernels.values())))
+    rc = 0.0
+    for name in names:
+        k = pm.lookup("kernel", name)
+        h = cfg["kernel"].get("h_over_dx") if cfg["kernel"]["type"] != "auto" else None
+        h = h or scheme.h_over_dx.get(name, k.h_over_dx)
+        rc = max(rc, k.support * h * scene.dx)
+    return resolved_reynolds_limit(scene.geometry.flow_scales().length, rc)
 
 
 def layout(cfg: dict, scene, fluid, kernel, boundary, n_solid_total: int) -> Layout:
@@ -125,7 +161,8 @@ def layout(cfg: dict, scene, fluid, kernel, boundary, n_solid_total: int) -> Lay
     re = reynolds_estimate(geo, fluid)
     cell_re = vscale * h / fluid.nu
     mode = choose_mode(cfg, re, cell_re, n_solid_total, boundary)
-    return Layout(scene.dim, dx, h, kernel.support * h, mode, re, cell_re, vscale)
+    limit = resolved_reynolds_limit(geo.flow_scales().length, kernel.support * h)
+    return Layout(scene.dim, dx, h, kernel.support * h, mode, re, cell_re, vscale, limit)
 
 
 AUTO_CATEGORIES = ("kernel", "boundary")
@@ -232,6 +269,7 @@ class RunPlan:
                 "window": self.window, "chunk_steps": self.chunk_steps,
                 "reynolds_estimate": lay.reynolds_estimate,
                 "cell_reynolds_estimate": lay.cell_reynolds_estimate,
+                "resolved_reynolds": lay.resolved_reynolds,
                 "damping_rate": self.damping_rate, "solver": self.solver,
                 "solver_reason": self.solver_reason}
 

@@ -164,6 +164,17 @@ def _one_column(u_vec, dim, fluid):
     return tensor_summary({int(axis[0]): col}, dim, {})
 
 
+def under_resolved(reynolds: float, plan, which: str) -> str:
+    """The warning for a Reynolds number above plan.resolved_reynolds
+    (porosph.plan.resolved_reynolds_limit), with the spacing that would resolve it."""
+    dx = plan.spacing_for(reynolds)
+    return (f"{which} Reynolds number {reynolds:.3g} above {plan.resolved_reynolds:.3g}, the "
+            f"largest whose wall layer (thickness l Re^-1/2) spans one kernel support "
+            f"(rc = {plan.support:.3g} m): the drag, hence k_app, is under-resolved; a "
+            f"particle spacing of at most {dx:.3g} m ({plan.dx / dx:.2g} times finer than "
+            f"{plan.dx:.3g} m) resolves it")
+
+
 def flow_warnings(res: Result, plan, engine, fluid, run: dict) -> list:
     """What the reader of a result must know: the flow left the creeping regime, the
     eulerian mode's advection may oscillate, the run stopped before steady state."""
@@ -176,6 +187,8 @@ def flow_warnings(res: Result, plan, engine, fluid, run: dict) -> list:
         out.append(f"measured {res.reynolds_definition.split('=')[0].strip()} = "
                    f"{res.reynolds:.3g} above run.creeping_reynolds = {lim}: the flow left "
                    f"the creeping regime; {what}. Lower the force or set fluid.reynolds.")
+    if res.reynolds > plan.resolved_reynolds:
+        out.append(under_resolved(res.reynolds, plan, "measured"))
     if plan.mode == "eulerian":
         S = engine.S
         vmax = float(np.sqrt((S.v**2).sum(axis=1)).max()) if engine.n_fluid else 0.0

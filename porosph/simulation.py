@@ -188,6 +188,9 @@ class Simulation:
             self.engine = self.plan = self.state = None
         eng = self.prepare()
         plan = self.plan
+        if plan.reynolds_estimate > plan.resolved_reynolds:
+            from porosph.result import under_resolved
+            log(f"porosph: warning: {under_resolved(plan.reynolds_estimate, plan, 'a-priori')}")
         loop = Loop(eng, plan)
         ckpt = out / "checkpoint.npz" if out is not None else None
         if resume and ckpt is not None and ckpt.exists():

@@ -129,9 +129,9 @@ def test_porosph_regimes_on_creeping_points(tmp_path):
 def test_porosph_regimes_maps_a_cylinder_array(tmp_path):
     """`porosph regimes` on a 2D square array at 16 across, eulerian by Newton's method:
     measured k_app / k 1.000, 1.000, 0.990 at Re 3.0 and 0.945 at Re 7.6; creeping, then
-    weak inertia, with b fitted."""
+    weak inertia, with b fitted. Re 7 is the highest the particles resolve here (7.2)."""
     rows, m, out = _regimes(tmp_path, "run: {stop: steady, tolerance: 1.0e-5, mode: eulerian, "
-                                      "solver: steady}\n", ["0.001", "0.01", "3", "8"])
+                                      "solver: steady}\n", ["0.001", "0.01", "3", "7"])
     assert [r["regime"] for r in rows][:2] == ["creeping", "creeping"]
     ratio = [float(r["k_app_over_k"]) for r in rows]
     assert abs(ratio[0] - 1) < 1e-4 and ratio[-1] < ratio[-2] < 1.0
@@ -148,3 +148,62 @@ def test_porosph_regimes_refuses_bad_reynolds_numbers(tmp_path, capsys):
     assert main(["regimes", str(cfg), "--re", "0.1", "-1"]) == 2
     assert "allowed at least two Reynolds numbers, each > 0" in capsys.readouterr().err
     assert main(["regimes", str(tmp_path / "missing.yaml"), "--re", "0.1", "1"]) == 2
+
+
+def test_the_resolution_limit_is_the_wall_layer_against_the_kernel_support():
+    """Re <= (l / rc)^2: the square array at 16 across has d = 8.07 dx; Wendland C2 at
+    h = 1.5 dx has rc = 3 dx (fixed particles), the cubic spline at h = 2 dx has rc = 4 dx
+    (moving particles), and run.mode: auto takes the stricter."""
+    import math
+    import porosph as pph
+    from porosph.plan import resolved_reynolds_for
+    from porosph.plugins import get_manager
+    from porosph.scene import Scene
+    import yaml
+    for mode, rc in (("eulerian", 3.0), ("dynamic", 4.0), ("auto", 4.0)):
+        cfg = pph.load_config(dict(yaml.safe_load(CYL), run={"mode": mode}))
+        scene = Scene.from_config(cfg)
+        d = 2 * scene.geometry.a
+        limit = resolved_reynolds_for(cfg, scene, get_manager())
+        assert math.isclose(limit, (d / (rc * scene.dx)) ** 2, rel_tol=1e-12), (mode, limit)
+    cfg = pph.load_config(dict(yaml.safe_load(CYL), kernel={"type": "quintic_spline",
+                                                            "h_over_dx": 1.2}))
+    scene = Scene.from_config(cfg)
+    limit = resolved_reynolds_for(cfg, scene, get_manager())
+    assert math.isclose(limit, (2 * scene.geometry.a / (3.6 * scene.dx)) ** 2, rel_tol=1e-12)
+
+
+def test_porosph_regimes_refuses_or_leaves_out_unresolved_reynolds_numbers(tmp_path, capsys):
+    """Re 50 at 16 across is refused before anything runs, with the spacing it needs; with
+    --skip-unresolved the resolved points run alone."""
+    from porosph.cli import main
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(CYL + "run: {stop: steady, tolerance: 1.0e-5}\n")
+    out = tmp_path / "r"
+    assert main(["regimes", str(cfg), "--out", str(out), "--re", "0.001", "0.01", "50"]) == 2
+    err = capsys.readouterr().err
+    assert "fluid.reynolds 50 above 4.07" in err and "Re 50: dx <= 1.78e-05 m" in err, err
+    assert not (out / "cases").exists()
+    assert main(["regimes", str(cfg), "--out", str(out), "--re", "0.001", "50",
+                 "--skip-unresolved"]) == 2
+    assert "fewer than two resolved Reynolds numbers" in capsys.readouterr().err
+    assert main(["regimes", str(cfg), "--out", str(out), "--re", "0.001", "0.01", "50",
+                 "--skip-unresolved", "--quiet", "--workers", "1"]) == 0
+    assert "left out" in capsys.readouterr().err
+    import csv
+    rows = list(csv.DictReader(open(out / "regimes.csv")))
+    assert [r["case"] for r in rows] == ["re0.001", "re0.01"], rows
+
+
+def test_a_run_above_the_resolution_limit_is_flagged_before_it_runs(capsys):
+    """The a-priori Re 50 on 16 across (limit 7.2 with fixed particles) is named in the run's
+    log before the first step, with the spacing that would resolve it."""
+    import porosph as pph
+    import yaml
+    cfg = dict(yaml.safe_load(CYL), run={"mode": "eulerian", "solver": "march",
+                                         "stop": "steps", "max_steps": 2})
+    cfg["fluid"]["reynolds"] = 50.0
+    pph.run(cfg)
+    err = capsys.readouterr().err
+    assert "warning: a-priori Reynolds number 50 above 7.24" in err, err
+    assert "times finer than" in err
