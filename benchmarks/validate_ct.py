@@ -2,7 +2,7 @@
 ``lattice`` geometry and the literature, a random pack and an anisotropic pack against lbmpy
 on the same voxels, and the FiberForm micro-CT scan (spacing, threshold, mirroring).
 
-    python benchmarks/validate_ct.py [--parts lattices surface pack anisotropic fiberform]
+    python benchmarks/validate_ct.py [--parts lattices surface pack pack_fine anisotropic fiberform]
                                      [--fiberform-rows vpp3 vpp2 ...] [--no-lbmpy] [--report]
 
 Each porosph row and each lbmpy row runs in a fresh process, so that its wall time (import,
@@ -38,6 +38,8 @@ FLUID = {"density": 1000.0, "dynamic_viscosity": 1e-3, "body_force": [1.0, 0.0, 
 LATTICE_N, LATTICE_PHI = 48, 0.657
 # random pack: 64^3 voxels, overlapping spheres of radius 6 voxels, porosity near 0.4
 PACK = {"n": 64, "porosity": 0.4, "radius": 6.0, "seed": 1, "semi_axes": (1.0, 1.0, 1.0)}
+# the same pack at twice the resolution: 128^3 voxels of half the size, grains of 12 voxels
+PACK_FINE = dict(PACK, n=128, radius=12.0)
 # anisotropic pack: ellipsoids stretched 2.5x along z, porosity near 0.5, 48^3
 ANISO = {"n": 48, "porosity": 0.5, "radius": 3.0, "seed": 2, "semi_axes": (1.0, 1.0, 2.5)}
 # FiberForm rows: name -> geometry options on top of the scan's
@@ -245,12 +247,11 @@ def part_surface(work, lbmpy, rows):
             yield
 
 
-def _pack_part(spec, name):
+def _pack_part(spec, name, voxel=1e-5):
     def part(work, lbmpy, rows):
         from porosph.analysis.samples import sphere_pack
         img = sphere_pack(spec["n"], spec["porosity"], spec["radius"], spec["seed"],
                           spec["semi_axes"])
-        voxel = 1e-5
         tif, npy = save_image(work, name, img)
         ps = porosph_row(ct_config(tif, voxel))
         row = {"sample": dict(spec, semi_axes=list(spec["semi_axes"])), "voxel_size": voxel,
@@ -312,6 +313,7 @@ def part_fiberform(work, lbmpy, rows, only=None):
 
 
 PARTS = {"lattices": part_lattices, "surface": part_surface, "pack": _pack_part(PACK, "pack"),
+         "pack_fine": _pack_part(PACK_FINE, "pack_fine", voxel=0.5e-5),
          "anisotropic": _pack_part(ANISO, "anisotropic"), "fiberform": part_fiberform}
 
 
@@ -541,6 +543,7 @@ def report():
                       "know)."]
         L.append("")
     for part, title in (("pack", "Random pack of overlapping spheres against lbmpy"),
+                        ("pack_fine", "The same pack at twice the resolution"),
                         ("anisotropic", "Anisotropic pack (ellipsoids stretched along z)")):
         d = _load(part)
         if not d:
@@ -588,6 +591,27 @@ def report():
                      if "lbmpy_tensor" in r else "")
                   + f"; smooth wall {_pc(P[0, 0] / kx - 1)}, half-way wall "
                   f"{_pc(kh / kx - 1)} from it."]
+        coarse = _load("pack")
+        if part == "pack_fine" and coarse and "lbmpy_tensor" in r \
+                and "lbmpy_tensor" in coarse["rows"]["pack"]:
+            c = coarse["rows"]["pack"]
+            Pc = np.array(c["porosph"]["tensor"], float)
+            Kc, K = np.array(c["lbmpy_tensor"], float), np.array(r["lbmpy_tensor"], float)
+            P = np.array(ps["tensor"], float)
+            L += ["", f"The same sample (same grains, {s['n']}^3 voxels of half the size) against "
+                  f"{c['sample']['n']}^3: porosph's diagonal moves by "
+                  + ", ".join(_pc(P[i, i] / Pc[i, i] - 1) for i in range(3))
+                  + ", lbmpy's by " + ", ".join(_pc(K[i, i] / Kc[i, i] - 1) for i in range(3))
+                  + "; the gap between them goes from "
+                  + ", ".join(_pc(v) for v in c["diagonal_vs_lbmpy"]) + " to "
+                  + ", ".join(_pc(v) for v in r["diagonal_vs_lbmpy"])
+                  + "."]
+            dp = [P[i, i] / Pc[i, i] - 1 for i in range(3)]
+            dk = [K[i, i] / Kc[i, i] - 1 for i in range(3)]
+            if all(a < 0 and b < 0 and a < b for a, b in zip(dp, dk)):
+                L += ["Both fall with the resolution, porosph faster: the gap at "
+                      f"{c['sample']['n']}^3 is mostly what grains of {c['sample']['radius']:g} "
+                      "voxels of radius cost porosph, the wall's share of it given above."]
         pd = ps["principal_directions"]
         L += ["", "porosph's principal directions (rows, largest value first): "
               + "; ".join("(" + ", ".join(f"{x:+.3f}" for x in v) + ")" for v in pd) + ".", ""]

@@ -41,10 +41,10 @@ from numba import njit, prange
 # Gaussian width (voxels) of the smoothed indicator. Measured against exact distances
 # (docs/choices.md, "Walls on images"): a wider Gaussian leaves less of the staircase's aliasing
 # on isolated smooth shapes (rms 0.10 voxel at 1.0, 0.07 at 1.5 on spheres of 10 voxels) but a
-# larger bias where walls crowd (the pore side of a random pack of grains of 6 voxels: +0.07
-# voxel at 1.0, +0.10 at 1.5, and k +3.7% against +5.1% from the run with the exact distance).
+# larger bias where walls crowd (the pore side of a random pack of grains of 6 voxels, before
+# the volume correction: +0.07 voxel at 1.0, +0.10 at 1.5, and k +3.7% against +5.1% from the
+# run with the exact distance).
 SIGMA = 1.0
-# steps of the volume correction (_volume_consistent)
 # steps of the volume correction (_volume_consistent): measured on packs of grains of 4-6
 # voxels, the pore-side bias goes from +0.07 to +0.04 voxel in 8 steps, 16 gain 0.005 more
 ITERATIONS = 8
