@@ -313,14 +313,19 @@ def regimes(study, rows, out, spec):
                          mode=s.get("mode", ""), converged=str(r["converged"]) in ("True", "true", "1"),
                          case=r["case"], history=_history(d / "history.csv")))
     cfg = study.cases[0].config
-    geo = Scene.from_config(cfg).geometry
-    scales = geo.flow_scales()
+    first = out / "cases" / rows[0]["case"] / "summary.json" if rows else None
+    s0 = json.loads(first.read_text()) if first is not None and first.exists() else {}
+    if s0.get("reynolds_length"):       # the flow scales as the run recorded them
+        length, definition = float(s0["reynolds_length"]), s0["reynolds_definition"]
+    else:                               # a run from before they were recorded
+        scales = Scene.from_config(cfg).geometry.flow_scales()
+        length, definition = scales.length, scales.definition
     fl = cfg["fluid"]
     try:
-        m = classify(pts, scales.length, fl["density"], fl["dynamic_viscosity"])
+        m = classify(pts, length, fl["density"], fl["dynamic_viscosity"])
     except RegimeError as e:
         raise ConfigError(f"{study.src or 'study'}: report regimes: {e}") from None
-    m["reynolds_definition"] = scales.definition
+    m["reynolds_definition"] = definition
     atomic_write_text(out / "regimes.json", json.dumps(m, indent=2, default=float) + "\n")
     lines = ["re,k_app,k_app_over_k,mode,regime,case"]
     for p in m["points"]:
@@ -330,7 +335,7 @@ def regimes(study, rows, out, spec):
     atomic_write_text(out / "regimes.csv", "\n".join(lines) + "\n")
     k = m["intrinsic_permeability"]
     md = [f"# Flow regimes: {study.spec['name']}", "",
-          f"{scales.definition}; intrinsic k = {k:.5g} m^2 (the creeping limit of the sweep).",
+          f"{definition}; intrinsic k = {k:.5g} m^2 (the creeping limit of the sweep).",
           "", "| quantity | value |", "|---|---|"]
     for t in m["transitions"]:
         md.append(f"| Re from {t['from']} to {t['to']} | {t['re']:.3g} (between "
@@ -342,7 +347,7 @@ def regimes(study, rows, out, spec):
                   f"(Re {wi['re_range'][0]:.3g} to {wi['re_range'][1]:.3g}) |")
     fo = m.get("forchheimer")
     if fo:
-        se = (f" +- {fo['beta_se'] * scales.length:.2g}" if fo["beta_se"] is not None else "")
+        se = (f" +- {fo['beta_se'] * length:.2g}" if fo["beta_se"] is not None else "")
         md.append(f"| Forchheimer beta l (1/k_app = 1/k_F + beta rho U / mu) | "
                   f"{fo['beta_times_length']:.4g}{se} (Re {fo['re_range'][0]:.3g} to "
                   f"{fo['re_range'][1]:.3g}) |")
@@ -367,14 +372,14 @@ def regimes(study, rows, out, spec):
     if wi:
         ax.plot(grid, 1 / (1 + wi["b"] * grid ** 2), "C1-", lw=1, label="k/k_app = 1 + b Re^2")
     if fo:
-        U = grid * fl["dynamic_viscosity"] / (fl["density"] * scales.length)
+        U = grid * fl["dynamic_viscosity"] / (fl["density"] * length)
         kF = fo["k_F"] or k
         ax.plot(grid, 1 / (k / kF + fo["beta"] * k * fl["density"] * U
                            / fl["dynamic_viscosity"]), "C3--", lw=1, label="Forchheimer")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_ylim(min(np.nanmin(ratio) * 0.8, 0.9), 1.1)
-    ax.set_xlabel(scales.definition.split("(")[0].strip())
+    ax.set_xlabel(definition.split("(")[0].strip())
     ax.set_ylabel("k_app / k")
     for name, c in colours.items():
         if any(p["regime"] == name for p in P):

@@ -52,6 +52,7 @@ class Result:
     plan: dict | None = None             # the run plan (porosph.plan.RunPlan.describe)
     superficial_velocity_vector: list | None = None   # m/s, per physical axis
     connected_porosity: float | None = None           # pore space that carries flow (images)
+    reynolds_length: float | None = None              # m, the length of reynolds_definition
     tensor: dict | None = None           # porosph.tensor.tensor_summary
     steady: dict | None = None           # the steady solver's record (run.solver: steady)
     # components the config left to `auto`: category -> {"type", "reason"} (plan.choose_components)
@@ -72,6 +73,7 @@ class Result:
             "porosity": self.porosity,
             "reynolds": self.reynolds,
             "reynolds_definition": self.reynolds_definition,
+            "reynolds_length": self.reynolds_length,
             "superficial_velocity": self.superficial_velocity,
             "intrinsic_velocity": self.intrinsic_velocity,
             "superficial_velocity_vector": self.superficial_velocity_vector,
@@ -137,6 +139,7 @@ def build_result(engine, plan, loop, fluid, geometry, config, n_solid_total, wal
     fixed = plan.mode in ("creeping", "eulerian")
     return Result(
         permeability=k, porosity=geometry.porosity, reynolds=re, reynolds_definition=redef,
+        reynolds_length=float(geometry.flow_scales().length),
         steps=loop.step, simulated_time=loop.t, wall_seconds=wall_seconds,
         converged=loop.converged, n_fluid=engine.n_fluid, n_solid=engine.n_solid,
         n_solid_culled=n_solid_total - engine.n_solid, superficial_velocity=U,
