@@ -580,6 +580,9 @@ def report():
         if r.get("shared_cores"):
             L += ["", "Other jobs shared the cores during porosph's run of this sample: its "
                   "wall time is an upper bound."]
+        if r.get("lbmpy_shared_cores"):
+            L += ["", "A one-thread job shared the cores during lbmpy's run of this sample: "
+                  "lbmpy's wall time is an upper bound."]
         if "exact_distance_kxx" in r:
             P = np.array(ps["tensor"], float)
             kx, kh = r["exact_distance_kxx"], r["halfway_kxx"]
@@ -612,6 +615,20 @@ def report():
                 L += ["Both fall with the resolution, porosph faster: the gap at "
                       f"{c['sample']['n']}^3 is mostly what grains of {c['sample']['radius']:g} "
                       "voxels of radius cost porosph, the wall's share of it given above."]
+        if part == "anisotropic" and "lbmpy_tensor" in r:
+            stretch = int(np.argmax(s["semi_axes"]))
+            def tilt(T):                 # degrees between the largest principal axis and it
+                w, V = np.linalg.eigh(0.5 * (T + T.T))
+                return float(np.degrees(np.arccos(min(1.0, abs(V[stretch, -1])))))
+            P = np.array(ps["tensor"], float)
+            K = np.array(r["lbmpy_tensor"], float)
+            order = lambda T: "".join("xyz"[i] for i in np.argsort(-np.diag(T)))
+            L += ["", f"The grains are stretched along {'xyz'[stretch]}: the largest principal "
+                  f"value lies {tilt(P):.1f} degrees from {'xyz'[stretch]} (lbmpy: "
+                  f"{tilt(K):.1f}), and the diagonal ranks {order(P)} (lbmpy: {order(K)}); "
+                  "the two others, across the grains, differ by "
+                  f"{_pc(ps['principal'][1] / ps['principal'][2] - 1)} (lbmpy: "
+                  f"{_pc(r['lbmpy_principal'][1] / r['lbmpy_principal'][2] - 1)})."]
         pd = ps["principal_directions"]
         L += ["", "porosph's principal directions (rows, largest value first): "
               + "; ".join("(" + ", ".join(f"{x:+.3f}" for x in v) + ")" for v in pd) + ".", ""]
