@@ -35,10 +35,9 @@ ARRAYS = {"square_0.2": ("square", 0.2), "square_0.4": ("square", 0.4),
 REYNOLDS = (0.01, 1.0, 3.0, 10.0, 30.0, 60.0)
 RESOLUTIONS = (25, 50, 100)
 MESH = 1e-3 / 30
-THREADS = 2
 
 
-def config(arrangement, fraction, n, re):
+def config(arrangement, fraction, n, re, threads=2):
     return {"dimension": 2,
             "geometry": {"type": "cylinders", "arrangement": arrangement, "cell_size": 1e-3,
                          "solid_fraction": fraction},
@@ -46,16 +45,16 @@ def config(arrangement, fraction, n, re):
             "fluid": dict(FLUID, body_force=[1.0, 0.0], reynolds=re),
             "kernel": "wendland_c2", "boundary": "mirror",
             "run": {"mode": "eulerian", "solver": "steady", "stop": "steady",
-                    "tolerance": 1e-6, "steady_max_iterations": 4000, "threads": THREADS,
+                    "tolerance": 1e-6, "steady_max_iterations": 4000, "threads": threads,
                     "progress_seconds": 1e9}}
 
 
-def point(arrangement, fraction, n, re, fem_cache):
+def point(arrangement, fraction, n, re, fem_cache, threads=2):
     import porosph as pph
     from porosph.analysis.fem import fem_reference
     from porosph.plan import resolved_reynolds_for
     from porosph.plugins import get_manager
-    cfg = config(arrangement, fraction, n, re)
+    cfg = config(arrangement, fraction, n, re, threads)
     sim = pph.Simulation.from_config(cfg)
     geo = sim.scene.geometry
     force = float(sim.fluid.force_magnitude)
@@ -85,7 +84,7 @@ def point(arrangement, fraction, n, re, fem_cache):
             "reynolds_definition": geo.flow_scales().definition}
 
 
-def measure(arrays, resolutions, reynolds):
+def measure(arrays, resolutions, reynolds, threads=2):
     data = json.loads(DATA.read_text()) if DATA.exists() else {"rows": [], "fem": {}}
     done = {(r["array"], r["resolution"], r["target_reynolds"]) for r in data["rows"]}
     from porosph.io import atomic_write_text
@@ -97,7 +96,8 @@ def measure(arrays, resolutions, reynolds):
             for re in reynolds:
                 if (name, n, re) in done:
                     continue
-                row = point(arr, frac, n, re, data["fem"])
+                row = point(arr, frac, n, re, data["fem"], threads)
+                row["threads"] = threads
                 data["rows"].append(row)
                 data["fem_method"] = ("porosph.analysis.fem Taylor-Hood P2-P1, mesh L/30 "
                                       "(L/90 at the cylinders), steady Navier-Stokes (Picard)")
@@ -155,14 +155,21 @@ def report():
         md += ["", "Resolution limit (largest resolved Re): "
                + ", ".join(f"{v:.3g} at {n} across" for n, v in lim.items()) + ".", ""]
         walls = [r["wall_s"] for r in sub]
+        th = " or ".join(map(str, sorted({r.get("threads", 2) for r in sub})))
         md += [f"porosph wall time per point {min(walls):.1f} to {max(walls):.1f} s "
-               "(2 cores).", ""]
+               f"({th} thread{'' if th == '1' else 's'}, 2 cores).", ""]
     resolved = [abs(r["error"]) for r in rows
                 if r["resolved"] and r["converged"] and r["error"] is not None]
     over = [abs(r["error"]) for r in rows if not r["resolved"] and r["error"] is not None]
     if resolved:
-        md.append(f"Within the resolution limit the largest |error| is {100 * max(resolved):.2f}%"
+        md.append(f"Within the resolution limit the largest |error| of a converged point is "
+                  f"{100 * max(resolved):.2f}%"
                   + (f"; above it {100 * max(over):.2f}%." if over else "."))
+    short = [r for r in rows if not r["converged"]]
+    if short:
+        md.append(f"{len(short)} of {len(rows)} points stopped at run.steady_max_iterations "
+                  "before the steady solver's criterion was met (marked not converged): "
+                  "their k_app is the last Newton iterate's.")
     atomic_write_text(DOC, "\n".join(md) + "\n")
     print(f"wrote {DOC}")
 
@@ -172,10 +179,11 @@ def main(argv=None):
     ap.add_argument("--arrays", nargs="+", default=list(ARRAYS), choices=list(ARRAYS))
     ap.add_argument("--resolutions", nargs="+", type=int, default=list(RESOLUTIONS))
     ap.add_argument("--re", nargs="+", type=float, default=list(REYNOLDS))
+    ap.add_argument("--threads", type=int, default=2, help="porosph's threads (default 2)")
     ap.add_argument("--report", action="store_true")
     a = ap.parse_args(argv)
     if not a.report:
-        measure(a.arrays, a.resolutions, a.re)
+        measure(a.arrays, a.resolutions, a.re, a.threads)
     report()
     return 0
 
