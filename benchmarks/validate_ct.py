@@ -654,8 +654,12 @@ def report():
                      f"{ps['porosity']:.4f} | {ps['connected_porosity']:.4f} | "
                      f"{ps['n_fluid']:,} | {P[0, 0]:.4g} | {P[1, 1]:.4g} | {P[2, 2]:.4g} | "
                      f"{P[0, 1]:.2g} | {P[0, 2]:.2g} | {P[1, 2]:.2g} | "
-                     f"{_mt(ps['symmetry_error'])} | {ps['wall_s']:.0f} | "
+                     f"{_mt(ps['symmetry_error'])} | {ps['wall_s']:.0f}"
+                     + (" (shared)" if r.get("shared_cores") else "") + " | "
                      f"{ps['peak_rss_bytes'] / 2**30:.2f} |")
+        if any(r.get("shared_cores") for r in d["rows"].values()):
+            L += ["", "(shared): a one-thread job shared the cores for part of that row's run: "
+                  "its wall time is an upper bound."]
         if "lbmpy" in d["rows"]:
             lb = d["rows"]["lbmpy"]
             cols = lb["columns"]
