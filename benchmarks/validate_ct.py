@@ -669,7 +669,10 @@ def report():
                               f"({next(x for x in lb['runs'] if x['direction'] == a)['steps']}"
                               f" steps, {next(x for x in lb['runs'] if x['direction'] == a)['wall_s']:.0f} s)"
                               for a in cols)
-                  + f"; peak {lb['peak_rss_bytes'] / 2**30:.2f} GiB (serial, lbmpy's default)."]
+                  + f"; peak {lb['peak_rss_bytes'] / 2**30:.2f} GiB (serial, lbmpy's default)"
+                  + ("; measured in an earlier run of this part, on the same voxels and "
+                     "machine (lbmpy does not read porosph's wall)" if lb.get("earlier_run")
+                     else "") + "."]
             if "lbmpy_2threads" in d["rows"]:
                 l2 = d["rows"]["lbmpy_2threads"]
                 L.append(f"With its kernels compiled for OpenMP on 2 threads: k_xx = "
