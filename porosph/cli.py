@@ -126,7 +126,9 @@ def _resolved(path, res, limit, scene, skip):
     over = [v for v in res if v > limit]
     if not over:
         return res
-    need = ", ".join(f"Re {v:g}: dx <= {scene.dx * (limit / v) ** 0.5:.3g} m" for v in over)
+    from porosph.plan import resolving_spacing
+    need = ", ".join(f"Re {v:g}: dx <= {resolving_spacing(scene.dx, limit, v):.3g} m"
+                     for v in over)
     what = (f"{path}: fluid.reynolds {', '.join(f'{v:g}' for v in over)} above "
             f"{limit:.3g}, the largest whose wall layer (thickness l Re^-1/2; "
             f"{scene.geometry.flow_scales().definition}) spans one kernel support at dx = "

@@ -119,7 +119,13 @@ class Layout:
     def spacing_for(self, reynolds: float) -> float:
         """The particle spacing (m) at which the wall layer of ``reynolds`` spans one kernel
         support (resolved_reynolds_limit; the support scales with the spacing)."""
-        return self.dx * math.sqrt(self.resolved_reynolds / reynolds)
+        return resolving_spacing(self.dx, self.resolved_reynolds, reynolds)
+
+
+def resolving_spacing(dx: float, limit: float, reynolds: float) -> float:
+    """The spacing that moves the resolution limit ``limit`` of spacing ``dx`` to
+    ``reynolds`` (the limit goes as 1 / dx^2: resolved_reynolds_limit)."""
+    return dx * math.sqrt(limit / reynolds)
 
 
 def resolved_reynolds_limit(length: float, support: float) -> float:
