@@ -303,20 +303,21 @@ def regimes(study, rows, out, spec):
     from porosph.analysis.regimes import Point, RegimeError, classify
     from porosph.io import atomic_write_text
     from porosph.scene import Scene
-    pts = []
+    pts, recorded = [], {}
     for r in rows:
         d = out / "cases" / r["case"]
         sj = d / "summary.json"
         s = json.loads(sj.read_text()) if sj.exists() else {}
+        if s.get("reynolds_length") and not recorded:
+            recorded = s
         pts.append(Point(re=float(r["reynolds"]), k_app=float(r["permeability"]),
                          superficial_velocity=float(s.get("superficial_velocity") or 0.0),
                          mode=s.get("mode", ""), converged=str(r["converged"]) in ("True", "true", "1"),
                          case=r["case"], history=_history(d / "history.csv")))
     cfg = study.cases[0].config
-    first = out / "cases" / rows[0]["case"] / "summary.json" if rows else None
-    s0 = json.loads(first.read_text()) if first is not None and first.exists() else {}
-    if s0.get("reynolds_length"):       # the flow scales as the run recorded them
-        length, definition = float(s0["reynolds_length"]), s0["reynolds_definition"]
+    if recorded:                        # the flow scales as the runs recorded them
+        length = float(recorded["reynolds_length"])
+        definition = recorded["reynolds_definition"]
     else:                               # a run from before they were recorded
         scales = Scene.from_config(cfg).geometry.flow_scales()
         length, definition = scales.length, scales.definition
