@@ -49,11 +49,16 @@ def test_vcycle_of_a_block_is_the_cycle_of_each_column(operator):
     from porosph.solvers.multigrid import VCycle
     A = operator
     n = A.shape[0]
+    V1 = VCycle(A, 1)
+    # 2 and 3 components have compiled paths of their own, 4 the general one
+    for k in (2, 3, 4):
+        B = np.stack([np.sin(np.arange(n) * 0.1 * (c + 1)) for c in range(k)], axis=1)
+        X = VCycle(A, k)(B)
+        for c in range(k):
+            assert np.array_equal(X[:, c], V1(B[:, c:c + 1])[:, 0]), (k, c)
     B = np.stack([np.sin(np.arange(n) * 0.1 * (c + 1)) for c in range(3)], axis=1)
-    V3, V1 = VCycle(A, 3), VCycle(A, 1)
+    V3 = VCycle(A, 3)
     X = V3(B)
-    for c in range(3):
-        assert np.array_equal(X[:, c], V1(B[:, c:c + 1])[:, 0])
     # linear: the preconditioner GMRES needs is a fixed linear map
     Y = V3(2.0 * B + X)
     assert np.allclose(Y, 2.0 * X + V3(X), rtol=1e-12, atol=1e-12 * np.abs(Y).max())

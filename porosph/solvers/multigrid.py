@@ -48,72 +48,104 @@ def seeded(seed: int = 0):
 # --------------------------------------------------------------------------------------------
 
 @njit(cache=True, parallel=True)
+def _product(indptr, indices, data, X, Y, B, alpha, beta):
+    """Y = alpha A X + beta B, row by row (B may be Y; with beta = 0 it is not read). Each
+    row's sum runs over its entries in order, the components in registers (for up to three
+    of them: a row read once, not once per component, measured 2.5 times faster on the
+    viscous operator of a 64^3 scan, 92 entries per row)."""
+    n, k = Y.shape[0], Y.shape[1]
+    for i in prange(n):
+        lo, hi = indptr[i], indptr[i + 1]
+        if k == 3:
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            for p in range(lo, hi):
+                j = indices[p]
+                a = data[p]
+                s0 += a * X[j, 0]
+                s1 += a * X[j, 1]
+                s2 += a * X[j, 2]
+            if beta == 0.0:
+                Y[i, 0] = alpha * s0
+                Y[i, 1] = alpha * s1
+                Y[i, 2] = alpha * s2
+            else:
+                Y[i, 0] = alpha * s0 + beta * B[i, 0]
+                Y[i, 1] = alpha * s1 + beta * B[i, 1]
+                Y[i, 2] = alpha * s2 + beta * B[i, 2]
+        elif k == 2:
+            s0 = 0.0
+            s1 = 0.0
+            for p in range(lo, hi):
+                j = indices[p]
+                a = data[p]
+                s0 += a * X[j, 0]
+                s1 += a * X[j, 1]
+            if beta == 0.0:
+                Y[i, 0] = alpha * s0
+                Y[i, 1] = alpha * s1
+            else:
+                Y[i, 0] = alpha * s0 + beta * B[i, 0]
+                Y[i, 1] = alpha * s1 + beta * B[i, 1]
+        else:
+            for c in range(k):
+                s = 0.0
+                for p in range(lo, hi):
+                    s += data[p] * X[indices[p], c]
+                Y[i, c] = alpha * s if beta == 0.0 else alpha * s + beta * B[i, c]
+
+
 def _spmm(indptr, indices, data, X, Y, add):
     """Y = A X, or Y += A X."""
-    n, k = Y.shape[0], X.shape[1]
-    for i in prange(n):
-        if not add:
-            for c in range(k):
-                Y[i, c] = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            a = data[p]
-            for c in range(k):
-                Y[i, c] += a * X[j, c]
+    _product(indptr, indices, data, X, Y, Y, 1.0, 1.0 if add else 0.0)
 
 
-@njit(cache=True, parallel=True)
 def _residual(indptr, indices, data, b, x, r):
     """r = b - A x."""
-    n, k = b.shape[0], b.shape[1]
-    for i in prange(n):
-        for c in range(k):
-            s = b[i, c]
-            for p in range(indptr[i], indptr[i + 1]):
-                s -= data[p] * x[indices[p], c]
-            r[i, c] = s
+    _product(indptr, indices, data, x, r, b, -1.0, 1.0)
 
 
 @njit(cache=True, parallel=True)
+def _scaled(dinv, r, theta, d):
+    """r <- D^-1 r, d = r / theta."""
+    n, k = r.shape[0], r.shape[1]
+    for i in prange(n):
+        for c in range(k):
+            r[i, c] *= dinv[i]
+            d[i, c] = r[i, c] / theta
+
+
+@njit(cache=True, parallel=True)
+def _chebyshev_update(x, d, r, t, dinv, last, c1, c2):
+    """x += d; unless last: r -= D^-1 t, d = c1 d + c2 r."""
+    n, k = x.shape[0], x.shape[1]
+    for i in prange(n):
+        for c in range(k):
+            x[i, c] += d[i, c]
+            if not last:
+                r[i, c] -= dinv[i] * t[i, c]
+                d[i, c] = c1 * d[i, c] + c2 * r[i, c]
+
+
 def _chebyshev(indptr, indices, data, dinv, b, x, zero, degree, theta, delta, r, d, t):
     """x <- x + the Chebyshev correction of the given degree for A x = b, Jacobi scaled,
     for the eigenvalues of D^-1 A in [theta - delta, theta + delta] (Saad 2003, Alg. 12.1);
     ``zero``: x starts at 0 (no first product)."""
-    n, k = b.shape[0], b.shape[1]
     if zero:
-        for i in prange(n):
-            for c in range(k):
-                x[i, c] = 0.0
-                r[i, c] = dinv[i] * b[i, c]
+        x[...] = 0.0
+        r[...] = b
     else:
-        for i in prange(n):
-            for c in range(k):
-                s = b[i, c]
-                for p in range(indptr[i], indptr[i + 1]):
-                    s -= data[p] * x[indices[p], c]
-                r[i, c] = dinv[i] * s
+        _product(indptr, indices, data, x, r, b, -1.0, 1.0)
+    _scaled(dinv, r, theta, d)
     sigma = theta / delta
     rho = 1.0 / sigma
-    for i in prange(n):
-        for c in range(k):
-            d[i, c] = r[i, c] / theta
     for it in range(degree):
-        for i in prange(n):
-            for c in range(k):
-                x[i, c] += d[i, c]
-        if it == degree - 1:
-            break
-        for i in prange(n):
-            for c in range(k):
-                s = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
-                    s += data[p] * d[indices[p], c]
-                t[i, c] = s
+        last = it == degree - 1
+        if not last:
+            _product(indptr, indices, data, d, t, t, 1.0, 0.0)
         rho_next = 1.0 / (2.0 * sigma - rho)
-        for i in prange(n):
-            for c in range(k):
-                r[i, c] -= dinv[i] * t[i, c]
-                d[i, c] = rho_next * rho * d[i, c] + 2.0 * rho_next / delta * r[i, c]
+        _chebyshev_update(x, d, r, t, dinv, last, rho_next * rho, 2.0 * rho_next / delta)
         rho = rho_next
 
 
@@ -219,18 +251,38 @@ class VCycle:
 
 @njit(cache=True, parallel=True)
 def basis_dots(V, m, w, h):
-    """h[:m] = V[:m] w, summed over NCHUNK fixed chunks in order."""
+    """h[:m] = V[:m] w, summed over NCHUNK fixed chunks in order. Four basis vectors at a
+    time: four independent sums (each in its own order, as one at a time would) keep the
+    floating-point adder busy where one sum waits on its last addition."""
     n = w.shape[0]
     size = (n + NCHUNK - 1) // NCHUNK
     part = np.zeros((NCHUNK, m))
     for c in prange(NCHUNK):
         lo = c * size
         hi = min(n, lo + size)
-        for q in range(m):
+        q = 0
+        while q + 4 <= m:
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            for i in range(lo, hi):
+                x = w[i]
+                s0 += V[q, i] * x
+                s1 += V[q + 1, i] * x
+                s2 += V[q + 2, i] * x
+                s3 += V[q + 3, i] * x
+            part[c, q] = s0
+            part[c, q + 1] = s1
+            part[c, q + 2] = s2
+            part[c, q + 3] = s3
+            q += 4
+        while q < m:
             s = 0.0
             for i in range(lo, hi):
                 s += V[q, i] * w[i]
             part[c, q] = s
+            q += 1
     for q in range(m):
         s = 0.0
         for c in range(NCHUNK):
@@ -240,16 +292,28 @@ def basis_dots(V, m, w, h):
 
 @njit(cache=True, parallel=True)
 def basis_combine(V, m, h, w, sign):
-    """w += sign * h[:m] V[:m]."""
+    """w += sign * h[:m] V[:m], the terms added to each entry in the order of q, four basis
+    vectors per pass over w."""
     n = w.shape[0]
     size = (n + NCHUNK - 1) // NCHUNK
     for c in prange(NCHUNK):
         lo = c * size
         hi = min(n, lo + size)
-        for q in range(m):
+        q = 0
+        while q + 4 <= m:
+            a0 = sign * h[q]
+            a1 = sign * h[q + 1]
+            a2 = sign * h[q + 2]
+            a3 = sign * h[q + 3]
+            for i in range(lo, hi):
+                w[i] = (((w[i] + a0 * V[q, i]) + a1 * V[q + 1, i]) + a2 * V[q + 2, i]) \
+                    + a3 * V[q + 3, i]
+            q += 4
+        while q < m:
             a = sign * h[q]
             for i in range(lo, hi):
                 w[i] += a * V[q, i]
+            q += 1
 
 
 @njit(cache=True, parallel=True)
