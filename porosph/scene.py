@@ -37,6 +37,7 @@ class Scene:
         self.dx = geometry.reference_length / self.resolution
         self.geometry = geometry.fitted(self.dx)
         self.dim = geometry.dim
+        self._particles = {}
 
     @classmethod
     def from_config(cls, cfg: dict):
@@ -66,6 +67,14 @@ class Scene:
         return np.stack([g.ravel() for g in grid], axis=1)
 
     def particles(self, support_radius: float, cull: bool = True) -> Particles:
+        """The fluid and (culled) solid particles at this support, built once per scene:
+        the directions of a tensor share them."""
+        key = (float(support_radius), bool(cull))
+        if key not in self._particles:
+            self._particles[key] = self._build_particles(support_radius, cull)
+        return self._particles[key]
+
+    def _build_particles(self, support_radius: float, cull: bool) -> Particles:
         pts = self.lattice(support_radius)
         sd = self.geometry.signed_distance(pts)
         fluid = sd >= 0.0

@@ -73,7 +73,7 @@ class Simulation:
                  integrator=None, scheme: str = "morris1997", run: dict | None = None,
                  time_step: dict | None = None, viscous_eta: float | None = None,
                  output: dict | None = None, _config: dict | None = None,
-                 _dry_run: bool = False):
+                 _dry_run: bool = False, _engine_from: "Simulation | None" = None):
         self.pm = get_manager()
         if _config is None:
             _config = config_of_objects(
@@ -110,6 +110,35 @@ class Simulation:
         self.boundary = pm.lookup("boundary", cfg["boundary"]["type"])
         self.integrator = pm.lookup("integrator", cfg["integrator"]["type"])
         self.engine = self.plan = self.state = None
+        self._engine_from = _engine_from
+
+    def redirected(self, config) -> "Simulation":
+        """The same case driven along another axis (``config`` differs from this one's only
+        in fluid.body_force): it shares this case's scene, particles and prepared static
+        data, and the steady solver's preconditioner, instead of building them again. What
+        it cannot share (another layout, other particles) it builds. Raises the geometry's
+        NotPercolating where the pore space does not percolate along the new force."""
+        cfg = load_config(config)
+        fluid = Fluid.from_config(cfg["fluid"])
+        check = getattr(self.scene.geometry, "check_flow_axis", None)
+        if check is not None:
+            check(int(np.argmax(np.abs(np.asarray(cfg["fluid"]["body_force"], float)))))
+        return Simulation(self.scene, fluid, _config=cfg, _engine_from=self)
+
+    def _shares_engine_with(self, other) -> bool:
+        if other is None or other.engine is None or other.particles is not self.particles:
+            return False
+        a, b = other.layout, self.layout
+        if (a.mode, a.dx, a.h, a.support) != (b.mode, b.dx, b.h, b.support):
+            return False
+
+        def strip(cfg):
+            c = {k: v for k, v in cfg.items() if k not in ("fluid", "run")}
+            c["fluid"] = {k: v for k, v in cfg["fluid"].items() if k != "body_force"}
+            c["run"] = {k: cfg["run"][k] for k in ("precision", "mode")}
+            return c
+        return strip(self.config) == strip(other.config) and \
+            self.fluid.force_magnitude == other.fluid.force_magnitude
 
     @classmethod
     def from_config(cls, source, overrides: dict | None = None, dry_run: bool = False):
@@ -146,8 +175,14 @@ class Simulation:
                                "particles and cannot run")
         if self.engine is None:
             cfg = self.config
-            eng = prepare(self.scene, self.particles, self.kernel, self.eos, self.boundary,
-                          self.integrator, cfg, self.fluid, self.layout)
+            if self._shares_engine_with(self._engine_from):
+                from porosph.engine.prepare import redirect
+                eng = redirect(self._engine_from.engine, self.particles, self.fluid)
+                eng.damping_rate = self._engine_from.engine.damping_rate
+            else:
+                eng = prepare(self.scene, self.particles, self.kernel, self.eos,
+                              self.boundary, self.integrator, cfg, self.fluid, self.layout)
+            self._engine_from = None
             self.plan = make_plan(self.layout, cfg, self.scene, self.fluid, eng.n_fluid, eng.L,
                                   eng.damping_rate, self.integrator,
                                   steady_fits=resources.steady_fits)

@@ -38,6 +38,7 @@ def solve(config, out_dir=None, overrides=None, resume=False, quiet=False,
         raise ConfigError(f"run.directions = {dirs}: a {dim}D case has axes "
                           f"{', '.join(AXES[:dim])}")
     results, columns, closed = {}, {}, {}
+    base = None            # the first direction's Simulation, whose setup the others share
     for a in axes:
         sub = copy.deepcopy(cfg)
         sub["run"]["directions"] = None
@@ -49,7 +50,10 @@ def solve(config, out_dir=None, overrides=None, resume=False, quiet=False,
         if not quiet:
             print(f"porosph: direction {AXES[a]}", flush=True)
         try:
-            sim = Simulation.from_config(sub)
+            if base is not None and not getattr(base.scene.geometry, "flow_dependent", False):
+                sim = base.redirected(sub)
+            else:
+                sim = Simulation.from_config(sub)
         except NotPercolating as e:
             # no path through the pores along this axis: no flow, the column is zero
             columns[a] = np.zeros(dim)
@@ -57,6 +61,7 @@ def solve(config, out_dir=None, overrides=None, resume=False, quiet=False,
             continue
         res = sim.run(out_dir=out, resume=resume, quiet=quiet, lock_wait=lock_wait)
         results[a] = res
+        base = base or sim
         f = float(np.linalg.norm(res.config["fluid"]["body_force"]))
         mu, rho0 = res.config["fluid"]["dynamic_viscosity"], res.config["fluid"]["density"]
         columns[a] = mu * np.asarray(res.superficial_velocity_vector) / (rho0 * f)

@@ -51,3 +51,38 @@ def test_bad_directions_refused():
         pph.load_config(dict(CYL, run={"directions": ["x", "x"]}))
     with pytest.raises(pph.ConfigError, match="a 2D case has (the )?axes x, y"):
         pph.run(dict(CYL, run={"directions": ["z"]}), quiet=True)
+
+
+def test_directions_share_the_setup_and_give_the_separate_solves(tmp_path):
+    """The directions of a tensor share the first one's scene, particles, static wall data
+    and steady preconditioner (porosph.engine.prepare.redirect): each column equals the
+    solve of that direction alone, and the shared setup is recorded. With mirror: flow the
+    volume depends on the axis and each direction builds its own."""
+    from porosph.analysis.samples import sphere_pack
+    np.save(tmp_path / "pack.npy", sphere_pack(16, 0.6, 3.0, seed=3))
+    base = {"dimension": 3,
+            "geometry": {"type": "ct", "path": str(tmp_path / "pack.npy"), "voxel_size": 1e-5,
+                         "threshold": 128},
+            "fluid": {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01},
+            "run": {"tolerance": 1e-6, "solver": "steady"}}
+    r = pph.run(dict(base, run={**base["run"], "directions": ["x", "y", "z"]}),
+                out_dir=tmp_path / "t", quiet=True)
+    K = np.array(r.summary()["permeability_tensor"])
+    for a, axis in enumerate("xyz"):
+        force = [1.0 if d == a else 0.0 for d in range(3)]
+        alone = pph.run(dict(base, fluid={**base["fluid"], "body_force": force}), quiet=True)
+        col = np.asarray(alone.superficial_velocity_vector) * 1e-3 / (1000.0 * alone.config[
+            "fluid"]["body_force"][a])
+        assert K[:, a] == pytest.approx(col, rel=1e-12, abs=1e-12 * abs(K[a, a])), axis
+        import json
+        timings = json.loads((tmp_path / "t" / f"direction_{axis}" / "summary.json")
+                             .read_text())["timings"]
+        assert timings.get("static_setup_shared", False) == (a > 0), axis
+    mirrored = dict(base, geometry={**base["geometry"], "mirror": "flow"},
+                    run={**base["run"], "directions": ["x", "y"]})
+    pph.run(mirrored, out_dir=tmp_path / "m", quiet=True)
+    import json
+    for axis in "xy":
+        timings = json.loads((tmp_path / "m" / f"direction_{axis}" / "summary.json")
+                             .read_text())["timings"]
+        assert not timings.get("static_setup_shared", False), axis

@@ -62,6 +62,9 @@ class PreparedEngine:
     ghost_kind: np.ndarray | None = None
     timings: dict = field(default_factory=dict)
     plan: object = None
+    # what engines redirected from this one (redirect) share with it: the steady solver's
+    # preconditioner, built once for the directions of a tensor
+    shared: dict = field(default_factory=dict)
 
     @property
     def n_fluid(self) -> int:
@@ -164,6 +167,24 @@ def prepare(scene, particles, kernel, eos, boundary, integrator, cfg, fluid, lay
         eng.ST = stencil(eng)
     eng.timings["static_setup_s"] = time.perf_counter() - tc
     return eng
+
+
+def redirect(eng: PreparedEngine, particles, fluid) -> PreparedEngine:
+    """An engine for the same particles, walls and fluid driven by another body force: the
+    static data (solid cells, the boundary model's weights, the lattice stencil) and
+    ``shared`` are the same objects, the state starts at rest again and the solid work
+    arrays are its own. The directions of a permeability tensor differ only in the force."""
+    import dataclasses
+    t0 = time.perf_counter()
+    P = eng.P
+    P = P._replace(body=pad3(np.asarray(fluid.body_force, dtype=np.float64), eng.dim),
+                   psol=P.psol.copy(), qsol=P.qsol.copy(), vsol=P.vsol.copy(), ds=P.ds.copy())
+    S = initial_state(particles.x_fluid, P.nc, fluid.density, eng.S.v.dtype)
+    eng.module.build_cells(S, P)
+    new = dataclasses.replace(eng, P=P, S=S, force_direction=fluid.force_direction, plan=None,
+                              timings={"module_import_s": 0.0, "static_setup_shared": True})
+    new.timings["static_setup_s"] = time.perf_counter() - t0
+    return new
 
 
 def _params(scene, particles, kernel, boundary, cfg, fluid, lay, lo, L, per) -> Params:

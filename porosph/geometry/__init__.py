@@ -106,6 +106,10 @@ class Geometry:
         """The ``geometry`` config mapping that rebuilds this geometry."""
         raise NotImplementedError
 
+    # whether the geometry depends on the body force's axis: then the directions of a
+    # tensor cannot share one scene (porosph.tensor)
+    flow_dependent = False
+
     def fitted(self, dx: float) -> "Geometry":
         """The geometry adapted to a particle spacing (e.g. a cell rounded to whole spacings);
         the default is the geometry itself."""

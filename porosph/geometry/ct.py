@@ -85,11 +85,8 @@ class CT(Geometry):
         if not any(self.percolates):
             raise ConfigError(f"{self.where}geometry: the pore space of '{path}' percolates "
                               "along no axis (closed pockets only): no flow is possible")
-        if flow_axis is not None and not self.percolates[flow_axis]:
-            ok = [AXES[a] for a in range(3) if self.percolates[a]]
-            raise NotPercolating(f"{self.where}geometry: the pore space of '{path}' does not "
-                              f"percolate along the flow axis {AXES[flow_axis]} "
-                              f"(fluid.body_force); it percolates along {', '.join(ok)}")
+        if flow_axis is not None:
+            self.check_flow_axis(flow_axis)
         self.isolated_voxels = int(isolated.sum())
         self.solid = mask | isolated
         self.connected_porosity = 1.0 - float(self.solid.mean())
@@ -102,6 +99,21 @@ class CT(Geometry):
             sd = smooth_signed_distance(self.solid, sd, band=min(3 * self.k + 2, margin))
         sd *= self.h
         self.sd = sd
+
+    @property
+    def flow_dependent(self) -> bool:
+        """Whether the volume depends on the force's axis (``mirror: flow``): then the
+        directions of a tensor cannot share it."""
+        return self.options["mirror"] == "flow"
+
+    def check_flow_axis(self, axis: int):
+        """Raise NotPercolating where the pore space does not percolate along ``axis``."""
+        if not self.percolates[axis]:
+            ok = [AXES[a] for a in range(3) if self.percolates[a]]
+            raise NotPercolating(f"{self.where}geometry: the pore space of "
+                                 f"'{self.options['path']}' does not percolate along the flow "
+                                 f"axis {AXES[axis]} (fluid.body_force); it percolates along "
+                                 f"{', '.join(ok)}")
 
     # --- configuration -----------------------------------------------------------------
     @classmethod

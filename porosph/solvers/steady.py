@@ -81,6 +81,9 @@ NEWTON_FORCING = 1e-2
 NEWTON_MAX_STEPS = 30
 NEWTON_BACKTRACK = 6
 NEWTON_ACCEPT = 2.0
+# The stop criterion's envelope: the largest of this many consecutive changes of k against
+# the largest of the as many before (_tail_estimate).
+ENVELOPE_WINDOW = 3
 
 
 # --------------------------------------------------------------------------------------------
@@ -462,11 +465,18 @@ class SteadySolver:
         eng, D, nf = self.eng, self.eng.dim, self.eng.n_fluid
         nu, c = self.fluid.nu, self.plan.sound_speed
         t0 = time.perf_counter()
-        Mv = VCycle(viscous_operator(eng), D)
-        L7 = site_laplacian(eng)
-        Mp = VCycle(L7, 1)
-        level = ComponentLevels(L7)
-        pore = LatticeSchur(eng, numba.get_num_threads(), SCHUR_REGULARISATION)
+        # built once per set of static data: the directions of a tensor share it
+        # (porosph.engine.prepare.redirect)
+        key = ("steady_preconditioner", c, nu, eng.dx, SCHUR_REGULARISATION)
+        if key not in eng.shared:
+            Mv = VCycle(viscous_operator(eng), D)
+            L7 = site_laplacian(eng)
+            Mp = VCycle(L7, 1)
+            level = ComponentLevels(L7)
+            pore = LatticeSchur(eng, numba.get_num_threads(), SCHUR_REGULARISATION)
+            eng.shared.clear()            # one preconditioner held at a time
+            eng.shared[key] = (Mv, Mp, level, pore)
+        Mv, Mp, level, pore = eng.shared[key]
         rep.timings["setup_s"] = time.perf_counter() - t0
         rep.levels = {"velocity": Mv.sizes, "darcy": Mp.sizes}
         rep.fluid_components = level.count
@@ -667,15 +677,34 @@ def _progress(history, tol, maxit) -> str:
     return line
 
 
-def _tail_estimate(changes):
-    """The remaining relative change of k, from its changes between checks: for a geometric
-    tail with ratio q (the largest ratio of consecutive changes among the last three, capped
-    at 0.95) the rest is change q / (1 - q); None until there are three changes."""
+def _tail_estimate(changes, window=ENVELOPE_WINDOW):
+    """The remaining relative change of k, from its changes between checks; None until
+    there are three.
+
+    For a geometric tail with ratio q the rest is change q / (1 - q). Two readings of q,
+    and the estimate is the smaller rest:
+    - one by one: q the largest ratio of consecutive changes among the last three;
+    - the envelope (from 2 w changes, w = ``window``): q = (max of the last w / max of the w
+      before)^(1/w), and the rest max(last w) q / (1 - q).
+    GMRES's iterates minimise the residual, not k's error, and each restart (every
+    run.steady_restart iterations) begins a new Krylov space, so k's changes decay along an
+    envelope with jumps: a jump makes the one-by-one ratio exceed 1 while the envelope
+    decays, and a plateau of equal changes makes the envelope's ratio 1 while the changes
+    after it fall one by one. q is capped at 0.95. On the FiberForm scan at one voxel per
+    particle (832,494 particles, run.tolerance 1e-5) the one-by-one reading alone stopped k_xx
+    at 380 iterations, this one at 210, 2.5e-6 from the k at 380; k_yy at 150 both."""
     if len(changes) < 3:
         return None
+
+    def rest(last, q):
+        q = min(q, 0.95)
+        return last * q / (1.0 - q)
     c = changes[-3:]
     if c[-1] == 0.0:
         return 0.0
     ratios = [c[i + 1] / c[i] for i in range(2) if c[i] > 0]
-    q = min(max(ratios) if ratios else 0.95, 0.95)
-    return c[-1] * q / (1.0 - q)
+    est = rest(c[-1], max(ratios) if ratios else 0.95)
+    if len(changes) >= 2 * window:
+        last, before = max(changes[-window:]), max(changes[-2 * window:-window])
+        est = min(est, rest(last, (last / before) ** (1.0 / window) if before > 0 else 0.95))
+    return est
