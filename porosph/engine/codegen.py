@@ -83,7 +83,8 @@ for kk in range(noff):
 """
 
 # Per-pair kernel work the stencil replaces with its per-offset constants.
-_STENCIL_SUBS = (("fnorm * kernel_dfdq(rr * hinv) / rr", "Foff[kk]"),
+_STENCIL_SUBS = (("(rr2 * F / (rr2 + eta2))", "voff[kk]"),
+                 ("fnorm * kernel_dfdq(rr * hinv) / rr", "Foff[kk]"),
                  ("whnorm * kernel_f(math.sqrt(rr2) * hinv)", "Woff[kk]"),
                  ("whnorm * kernel_f(rr * hinv)", "Woff[kk]"),
                  ("math.sqrt(rr2)", "rroff[kk]"))
@@ -215,8 +216,8 @@ v1 = vi1 - vf[j, 1]
 v2 = (vi2 - vf[j, 2]) if D == 3 else 0.0
 rhoj = rhof[j]
 dr += m * (v0 * r0 + v1 * r1 + v2 * r2) * F
-fp = -m * (pi_r2 + pf[j] / (rhoj * rhoj)) * F
-fv = m * two_mu / (rhoi * rhoj) * rr2 * F / (rr2 + eta2)
+fp = -m * (pi_r2 + pr2[j]) * F
+fv = m * two_mu * irhoi * irho[j] * (rr2 * F / (rr2 + eta2))
 a0 += fp * r0 + fv * v0
 a1 += fp * r1 + fv * v1
 a2 += fp * r2 + fv * v2
@@ -225,7 +226,7 @@ if ADVECT:
     # eqs. (3)-(4); the difference form of the SPH gradient, Monaghan 2005, eq. (2.13)):
     # -(v_i . grad) v_i = sum_j (m_j / rho_j) (v_i - v_j) (v_i . grad_i W_ij),
     # -(v_i . grad) rho_i = sum_j (m_j / rho_j) (rho_i - rho_j) (v_i . grad_i W_ij)
-    adv = m / rhoj * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
+    adv = m * irho[j] * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
     a0 += adv * v0
     a1 += adv * v1
     a2 += adv * v2
@@ -272,7 +273,7 @@ if SOLID_PRESSURE >= 1:
     fp = -m * (pi_r2 + psol[j] * inv_rho0_2) * F
 else:
     fp = -m * (pi_r2 + ps_r2) * F
-fv = m * two_mu / (rhoi * rho0) * rr2 * F / (rr2 + eta2)
+fv = m * two_mu * irhoi * irho0 * (rr2 * F / (rr2 + eta2))
 a0 += fp * r0 + fv * w0
 a1 += fp * r1 + fv * w1
 a2 += fp * r2 + fv * w2
@@ -385,6 +386,8 @@ def _interact(fastmath: bool, stencil: bool, one_walk: bool, terms) -> str:
     boundary_pass = (_indent(terms.solid_pass.strip("\n"), 4) + "\n") if terms.solid_pass \
         else ""
     cell = SITE_OF_FLUID if stencil else CELL_OF_POINT
+    voff = ("    voff = np.empty(noff)\n    for kk in range(noff):\n"
+            "        voff[kk] = rr2off[kk] * Foff[kk] / (rr2off[kk] + eta2)\n") if stencil else ""
     return f'''
 @njit(cache=True, parallel=True, fastmath={fastmath})
 def {name}({args}):
@@ -400,10 +403,18 @@ def {name}({args}):
     eta2 = P.eta2
     rho0 = P.rho0
     wself = whnorm * kernel_f(0.0)      # the particle's own kernel value W(0)
+    # per particle p / rho^2 and 1 / rho, and on the lattice the viscous factor
+    # r^2 F / (r^2 + eta^2) per offset: no division inside the pair loops (28% of the
+    # fixed pass on a 64^3 scan)
+    pr2 = np.empty(nf)
+    irho = np.empty(nf)
     for i in prange(nf):
         pf[i] = eos_pressure(rhof[i], P.eos)
-    ps_r2 = P.ps / (rho0 * rho0)
+        pr2[i] = pf[i] / (rhof[i] * rhof[i])
+        irho[i] = 1.0 / rhof[i]
+{voff}    ps_r2 = P.ps / (rho0 * rho0)
     inv_rho0_2 = 1.0 / (rho0 * rho0)
+    irho0 = 1.0 / rho0
     psol = P.psol
     qsol = P.qsol
 {solid_pass}{boundary_pass}    for i in prange(nf):
@@ -414,7 +425,8 @@ def {name}({args}):
         vi1 = vf[i, 1]
         vi2 = vf[i, 2] if D == 3 else 0.0
         rhoi = rhof[i]
-        pi_r2 = pf[i] / (rhoi * rhoi)
+        pi_r2 = pr2[i]
+        irhoi = irho[i]
 {cell}
         a0 = 0.0
         a1 = 0.0
