@@ -59,7 +59,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from porosph.schema import ConfigError
 from porosph.solvers.callbacks import SimulationUnstable
@@ -276,8 +276,13 @@ class _GMRES:
     order (porosph.solvers.multigrid), so that BLAS threads never compete with the engine's.
     ``solution()`` forms the current iterate at any step (for the physical stop criterion)."""
 
-    def __init__(self, matvec, precond, b, restart):
+    def __init__(self, matvec, precond, b, restart, functional=None):
         self.matvec, self.precond, self.b = matvec, precond, b
+        # a linear functional of the iterate (k), kept for the basis so that its value at
+        # any step costs no preconditioner application (``functional_value``)
+        self.functional = functional
+        self.fz = np.zeros(int(restart))
+        self.fx = 0.0
         self.m = int(restart)
         self.V = np.zeros((self.m + 1, b.size))
         self.H = np.zeros((self.m + 1, self.m))
@@ -302,6 +307,8 @@ class _GMRES:
         self.g[0] = beta
         self.V[0] = r / beta if beta > 0 else r
         self.j = 0
+        if self.functional is not None:
+            self.fx = float(self.functional(self.x))
 
     def step(self) -> float:
         """One Arnoldi step; returns the relative residual norm ||b - J x|| / ||b||."""
@@ -309,7 +316,10 @@ class _GMRES:
             self.x = self.solution()
             self._start(self.b - self.matvec(self.x))
         j, H, V = self.j, self.H, self.V
-        w = self.matvec(self.precond(V[j]))
+        z = self.precond(V[j])
+        if self.functional is not None:
+            self.fz[j] = float(self.functional(z))
+        w = self.matvec(z)
         h = np.empty(j + 1)
         for _ in range(2):
             basis_dots(V, j + 1, w, h)
@@ -340,6 +350,15 @@ class _GMRES:
         z = np.zeros(self.x.size)
         basis_combine(self.V, k, y, z, 1.0)
         return self.x + self.precond(z)
+
+    def functional_value(self) -> float:
+        """The functional of the current iterate, x + M V y: f(x) + sum_j y_j f(M v_j)."""
+        k = self.j
+        if k == 0:
+            return self.fx
+        from scipy.linalg import solve_triangular
+        y = solve_triangular(self.H[:k, :k], self.g[:k])
+        return self.fx + float(np.dot(y, self.fz[:k]))
 
     @property
     def nbytes(self) -> int:
@@ -444,19 +463,37 @@ class SteadySolver:
         return fl.dynamic_viscosity / (fl.density * fl.force_magnitude) \
             * self.eng.superficial_velocity()
 
+    def _k_functional(self):
+        """z -> the k of the packed unknowns z about rest, mu U / (rho0 |f|) with the particle
+        volumes at rest (m / rho0): linear in z (the run's k uses each particle's own
+        density; they differ by O(rho' / rho0), about 1e-9)."""
+        eng, fl = self.eng, self.fluid
+        nf, D = eng.n_fluid, eng.dim
+        c = fl.dynamic_viscosity / (fl.density * fl.force_magnitude) \
+            * eng.mass / fl.density / eng.cell_volume * self.Vs
+        fdir = np.asarray(eng.force_direction, float)[:D]
+
+        def k(z):
+            return c * float(np.sum(z[:nf * D].reshape(nf, D) @ fdir))
+        return k
+
     def _jacobian(self, v0, r0, R0, eps):
         """z -> J z about the state (v0, r0), whose packed rates are R0: the rate pass at the
         state plus h z, minus R0, over h. The step is h = eps / |z|, so that the perturbation
         is eps / sqrt(unknowns) in rms whatever z's size (the density part is linear only to
         O(perturbation))."""
+        S, eng = self.eng.S, self.eng
+
         def matvec(z):
             zn = float(norm2(z))
             if zn == 0.0:
                 return np.zeros(z.size)
             h = eps / zn
-            dv, dr = self._unpack(h * z)
-            a, d = self._rates(v0 + dv, r0 + dr)
-            return (self._pack(a, d) - R0) / h
+            _perturb(v0, r0, z, h, self.Vs, self.Rs, S.v, S.rho)
+            eng.module.interact_fixed(S, eng.P, eng.ST, True)
+            out = np.empty(R0.size)
+            _difference(S.a, S.drho, R0, self.Fs, self.Cs, h, out)
+            return out
         return matvec
 
     def _preconditioner(self, rep):
@@ -607,7 +644,8 @@ class SteadySolver:
         matvec = self._jacobian(v0, r0, R0, eps)
 
         maxit = self.maxit
-        gm = _GMRES(matvec, precond, -R0, min(self.restart, maxit, nf * (D + 1)))
+        gm = _GMRES(matvec, precond, -R0, min(self.restart, maxit, nf * (D + 1)),
+                    functional=self._k_functional())
         ts = time.perf_counter()
         last_k, changes, est, below = None, [], None, 0
         t_last_log = ts
@@ -622,9 +660,7 @@ class SteadySolver:
                     "(docs/steady_solver.md); use boundary: mirror or run.solver: march")
             if gm.total % self.check and res > 1e-13 and gm.total < maxit:
                 continue
-            x = gm.solution()
-            dv, dr = self._unpack(x)
-            k = self._permeability(dv)
+            k = gm.functional_value()
             change = abs(k - last_k) / abs(k) if last_k is not None and k != 0 else None
             if change is not None:
                 changes.append(change)
@@ -658,6 +694,30 @@ class SteadySolver:
         v, rho = dv.copy(), r0 + dr
         self._rates(v, rho)          # leaves v, rho and their rates in the engine's state
         return rep
+
+
+@njit(cache=True, parallel=True)
+def _perturb(v0, r0, z, h, vs, rs, v, rho):
+    """The state about which a Jacobian product differences: v = v0 + (h z_v) V_s,
+    rho = r0 + (h z_rho) R_s, written into the engine's arrays in one pass."""
+    nf, D = v0.shape[0], v0.shape[1]
+    for i in prange(nf):
+        for d in range(D):
+            v[i, d] = v0[i, d] + (h * z[i * D + d]) * vs
+        rho[i] = r0[i] + (h * z[nf * D + i]) * rs
+
+
+@njit(cache=True, parallel=True)
+def _difference(a, drho, R0, fs, cs, h, out):
+    """out = (packed rates - R0) / h: the accelerations over F_s, the density rates over
+    C_s (the scaled residual of _pack), in one pass."""
+    nf, D = a.shape[0], a.shape[1]
+    for i in prange(nf):
+        for d in range(D):
+            k = i * D + d
+            out[k] = (a[i, d] / fs - R0[k]) / h
+        k = nf * D + i
+        out[k] = (drho[i] / cs - R0[k]) / h
 
 
 def _progress(history, tol, maxit) -> str:
