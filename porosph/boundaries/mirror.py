@@ -30,7 +30,7 @@ computed once per run; per step the engine forms v_j = sum_k g_jk v_k.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy.spatial import cKDTree
 
 # Condition number of the MLS moment matrix above which a lower order is used.
@@ -76,12 +76,13 @@ def _solve_mls(P, W, nb):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _mls_weights(xm, xf, ptr, idx, box, per, h, qtab, ftab, dim, order, out):
     """Weights of MLS interpolation at the points xm: quadratic basis (order 2: 1, x, x x^T;
-    exact for quadratic fields), else linear, else Shepard, whichever is first well posed."""
+    exact for quadratic fields), else linear, else Shepard, whichever is first well posed.
+    Each point's weights are its own (the points split over the threads)."""
     nq = dim + 1 + (dim * (dim + 1)) // 2
-    for j in range(xm.shape[0]):
+    for j in prange(xm.shape[0]):
         a, b = ptr[j], ptr[j + 1]
         n = b - a
         if n == 0:
@@ -316,11 +317,25 @@ class _Interpolation:
         for a in range(self.dim):
             if self.per[a]:
                 q[:, a] %= self.box[a]
-        lists = self.tree.query_ball_point(q, r=self.rc * (1 - 1e-12)) if n else []
-        counts = np.fromiter((len(x) for x in lists), np.int64, n)
+        # every (point, fluid particle) pair within the support, as arrays (no Python list
+        # per point), in the order of the point and then of the particle
+        for a in range(self.dim):
+            if self.per[a]:             # x % box can round up to box itself
+                q[:, a] = np.where(q[:, a] >= self.box[a], q[:, a] - self.box[a], q[:, a])
+        # a tree of the points needs them inside its box; a point beyond the closed axes'
+        # margin has no fluid particle within reach
+        inside = np.flatnonzero(np.all((q >= 0.0) & (q < self.box), axis=1))
+        if inside.size:
+            pairs = cKDTree(q[inside], boxsize=self.box).sparse_distance_matrix(
+                self.tree, self.rc * (1 - 1e-12), output_type="ndarray")
+            order = np.argsort(pairs["i"].astype(np.int64) * self.pts.shape[0] + pairs["j"],
+                               kind="stable")
+            rows = inside[pairs["i"][order]].astype(np.int64)
+            idx = pairs["j"][order].astype(np.int64)
+        else:
+            rows = idx = np.zeros(0, np.int64)
         ptr = np.zeros(n + 1, np.int64)
-        np.cumsum(counts, out=ptr[1:])
-        idx = np.fromiter((k for x in lists for k in x), np.int64, int(ptr[-1]))
+        np.cumsum(np.bincount(rows, minlength=n), out=ptr[1:])
         w = np.zeros(idx.shape[0])
         _mls_weights(q, self.pts, ptr, idx, self.box, self.per, self.h, self.qtab, self.ftab,
                      self.dim, self.order, w)

@@ -65,6 +65,9 @@ class PreparedEngine:
     # what engines redirected from this one (redirect) share with it: the steady solver's
     # preconditioner, built once for the directions of a tensor
     shared: dict = field(default_factory=dict)
+    # every fluid particle's viscous damping rate at rest, walls included (where the plan
+    # bounds dt by it; the steady solver's viscous preconditioner reads it too)
+    rest_viscous_diagonal: np.ndarray | None = None
 
     @property
     def n_fluid(self) -> int:
@@ -250,6 +253,7 @@ def _static_wall_data(eng: PreparedEngine, scene, damping: bool = True):
         lam = np.zeros(eng.n_fluid)
         mod.viscous_diagonal(S0, eng.P, lam)
         eng.damping_rate = float(lam.max()) if lam.size else 0.0
+        eng.rest_viscous_diagonal = lam
 
 
 def stencil(eng: PreparedEngine) -> Stencil:

@@ -170,14 +170,19 @@ def _csr(M):
 
 
 def _spectral_radius(A, dinv, iterations=30):
-    """The largest eigenvalue of D^-1 A (A symmetric positive semi-definite) by power
-    iteration from a fixed start vector; a few per cent low at most, hence UPPER."""
-    x = np.linspace(1.0, 2.0, A.shape[0])
+    """The largest eigenvalue of D^-1 A (A symmetric positive semi-definite; its _csr
+    arrays) by power iteration from a fixed start vector; a few per cent low at most, hence
+    UPPER. The products are the cycle's own, over the threads."""
+    n = dinv.shape[0]
+    x = np.linspace(1.0, 2.0, n).reshape(n, 1)
+    y = np.empty((n, 1))
     lam = 0.0
     for _ in range(iterations):
-        y = dinv * (A @ x)
-        lam = float(np.linalg.norm(y) / np.linalg.norm(x))
-        x = y / np.linalg.norm(y)
+        _product(*A, x, y, y, 1.0, 0.0)
+        y[:, 0] *= dinv
+        ny = float(np.linalg.norm(y))
+        lam = ny / float(np.linalg.norm(x))
+        x = y / ny
     return lam
 
 
@@ -196,10 +201,11 @@ class VCycle:
         for lev in ml.levels[:-1]:
             Al = lev.A.tocsr()
             dinv = 1.0 / Al.diagonal()
-            lam = _spectral_radius(Al, dinv)
+            A_arrays = _csr(Al)
+            lam = _spectral_radius(A_arrays, dinv)
             lo, hi = LOWER * lam, UPPER * lam
             n = Al.shape[0]
-            self.levels.append({"A": _csr(Al), "dinv": dinv, "P": _csr(lev.P),
+            self.levels.append({"A": A_arrays, "dinv": dinv, "P": _csr(lev.P),
                                 "R": _csr(lev.P.T), "theta": (hi + lo) / 2,
                                 "delta": (hi - lo) / 2,
                                 "b": np.zeros((n, k)), "x": np.zeros((n, k)),

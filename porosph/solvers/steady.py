@@ -90,47 +90,59 @@ ENVELOPE_WINDOW = 3
 # Assembled parts of the preconditioner
 # --------------------------------------------------------------------------------------------
 
-@njit(cache=True)
-def _stencil_pairs(site, n, fsite, off, per, rows, cols, kks):
-    """Every (fluid i, fluid j, offset index) pair of the lattice stencil."""
+@njit(cache=True, inline="always")
+def _stencil_site(fsite, off, n, per, i, kk):
+    """The site index of fluid i's neighbour at offset kk (-1 across a closed face)."""
+    s0 = fsite[i, 0] + off[kk, 0]
+    s1 = fsite[i, 1] + off[kk, 1]
+    s2 = fsite[i, 2] + off[kk, 2]
+    if s0 < 0 or s0 >= n[0]:
+        if per[0] == 0:
+            return -1
+        s0 %= n[0]
+    if s1 < 0 or s1 >= n[1]:
+        if per[1] == 0:
+            return -1
+        s1 %= n[1]
+    if s2 < 0 or s2 >= n[2]:
+        if per[2] == 0:
+            return -1
+        s2 %= n[2]
+    return s0 + n[0] * (s1 + n[1] * s2)
+
+
+@njit(cache=True, parallel=True)
+def _stencil_pairs(site, n, fsite, off, per):
+    """Every (fluid i, fluid j, offset index) pair of the lattice stencil, in the order of i
+    and then of the offset: counted, then written, over the threads."""
     nf = fsite.shape[0]
-    k = 0
-    for i in range(nf):
+    count = np.zeros(nf + 1, np.int64)
+    for i in prange(nf):
+        c = 0
         for kk in range(off.shape[0]):
-            s0 = fsite[i, 0] + off[kk, 0]
-            s1 = fsite[i, 1] + off[kk, 1]
-            s2 = fsite[i, 2] + off[kk, 2]
-            if s0 < 0 or s0 >= n[0]:
-                if per[0] == 0:
-                    continue
-                s0 %= n[0]
-            if s1 < 0 or s1 >= n[1]:
-                if per[1] == 0:
-                    continue
-                s1 %= n[1]
-            if s2 < 0 or s2 >= n[2]:
-                if per[2] == 0:
-                    continue
-                s2 %= n[2]
-            code = site[s0 + n[0] * (s1 + n[1] * s2)]
-            if code < 0:
-                continue
-            rows[k] = i
-            cols[k] = code
-            kks[k] = kk
-            k += 1
-    return k
+            g = _stencil_site(fsite, off, n, per, i, kk)
+            if g >= 0 and site[g] >= 0:
+                c += 1
+        count[i + 1] = c
+    ptr = np.cumsum(count)
+    rows = np.empty(ptr[-1], np.int64)
+    cols = np.empty(ptr[-1], np.int64)
+    kks = np.empty(ptr[-1], np.int64)
+    for i in prange(nf):
+        k = ptr[i]
+        for kk in range(off.shape[0]):
+            g = _stencil_site(fsite, off, n, per, i, kk)
+            if g >= 0 and site[g] >= 0:
+                rows[k] = i
+                cols[k] = site[g]
+                kks[k] = kk
+                k += 1
+    return rows, cols, kks
 
 
 def _pairs(eng, off):
-    nf = eng.n_fluid
-    size = nf * off.shape[0]
-    rows = np.zeros(size, np.int64)
-    cols = np.zeros(size, np.int64)
-    kks = np.zeros(size, np.int64)
-    k = _stencil_pairs(eng.ST.site, eng.ST.n.astype(np.int64), eng.ST.fsite.astype(np.int64),
-                       off.astype(np.int64), eng.P.per, rows, cols, kks)
-    return rows[:k], cols[:k], kks[:k]
+    return _stencil_pairs(eng.ST.site, eng.ST.n.astype(np.int64),
+                          eng.ST.fsite.astype(np.int64), off.astype(np.int64), eng.P.per)
 
 
 def viscous_operator(eng):
@@ -144,8 +156,10 @@ def viscous_operator(eng):
     rows, cols, kks = _pairs(eng, ST.off)
     coef = P.m * 2.0 * P.mu / P.rho0 ** 2
     vals = coef * ST.rr2[kks] * ST.F[kks] / (ST.rr2[kks] + P.eta2)     # F < 0: off-diagonal
-    lam = np.zeros(eng.n_fluid)
-    eng.module.viscous_diagonal(eng.S, P, lam)
+    lam = eng.rest_viscous_diagonal
+    if lam is None:
+        lam = np.zeros(eng.n_fluid)
+        eng.module.viscous_diagonal(eng.S, P, lam)
     nf = eng.n_fluid
     return (sp.csr_matrix((vals, (rows, cols)), shape=(nf, nf)) + sp.diags(lam)).tocsr()
 
