@@ -211,3 +211,21 @@ def test_eulerian_newton_equals_marched():
     assert steady.steady["newton_steps"] >= 3
     assert steady.permeability == pytest.approx(march.permeability, rel=1e-4)
     assert steady.history[-1]["U"] < 0.97 * steady.history[0]["U"]     # step 1: Stokes
+
+
+def test_stop_estimate_reads_a_geometric_tail_and_a_zigzag_envelope():
+    """The remaining change of k (solvers.steady._tail_estimate): for changes decaying
+    geometrically both readings give the exact tail c q / (1 - q); for a zigzag decay (each
+    pair of changes half the pair before, as GMRES's k iterates do) the one-by-one ratio
+    exceeds 1 and is capped at 0.95, and the estimate is the envelope's."""
+    from porosph.solvers.steady import _tail_estimate
+    for q in (0.3, 0.5, 0.8):
+        c = [1e-3 * q**i for i in range(9)]
+        assert _tail_estimate(c) == pytest.approx(c[-1] * q / (1 - q), rel=1e-12)
+    zig = [1e-5 * v for v in (8, 4, 6, 2, 3, 1, 1.5, 0.5, 0.75)]
+    one_by_one = zig[-1] * 0.95 / 0.05
+    qe = (max(zig[-3:]) / max(zig[-6:-3])) ** (1 / 3)
+    envelope = max(zig[-3:]) * qe / (1 - qe)
+    est = _tail_estimate(zig)
+    assert est == pytest.approx(envelope, rel=1e-12) and est < 0.5 * one_by_one
+    assert _tail_estimate(zig[:2]) is None and _tail_estimate([1e-3, 1e-4, 0.0]) == 0.0
