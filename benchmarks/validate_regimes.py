@@ -59,7 +59,9 @@ def point(arrangement, fraction, n, re, fem_cache, threads=2):
     geo = sim.scene.geometry
     force = float(sim.fluid.force_magnitude)
     limit = resolved_reynolds_for(sim.config, sim.scene, get_manager())
-    key = f"{arrangement}_{fraction}_{re}"
+    # the cell each resolution fits to whole spacings (a hexagonal cell's sqrt(3) height
+    # rounds differently at each N): the FEM solves the same cell porosph does
+    key = f"{arrangement}_{fraction}_{re}_{float(geo.L):.9g}x{float(geo.Ly):.9g}"
     t = time.perf_counter()
     res = sim.run(quiet=True)
     wall = time.perf_counter() - t

@@ -20,12 +20,26 @@ cell / N with a cell of ``--cell`` m (1e-3), so k / L^2 = k_m2 / cell^2.
     /tmp/pumavenv/bin/python benchmarks/peers/puma_lattice.py --lattice sc --n 32 \
         --porosity 0.875 --direction x [--solver minres] [--tol 1e-8] [--maxiter 10000]
 
-Run it with the pumapy environment (pumapy, numpy<2, scipy 1.11). PuMA's progress printing
+Run it with the pumapy environment (pumapy, numpy<2, scipy 1.11), made from PuMA's source
+(github.com/nasa/puma, python/ with setup.py and pyproject.toml; pumapy 3.2.2):
+
+    python3 -m venv /tmp/pumavenv
+    /tmp/pumavenv/bin/pip install --only-binary=:all: "numpy<2" "scipy==1.11.*" \
+        scikit-image matplotlib pyvista Cython
+    cd PUMA_SOURCE && /tmp/pumavenv/bin/pip install --no-build-isolation --no-deps .
+
+(its four Cython extensions build in about a minute). benchmarks/time_to_permeability.py
+runs it with ``--puma-python /tmp/pumavenv/bin/python``. PuMA's progress printing
 goes to stderr; its log file goes to a temporary folder. Prints one JSON line: k (along the
 direction, as k / L^2 and in m^2), the tensor column, iterations (the solver callback's
 count), wall_s (voxelisation, Workspace, setup and solve; wall_with_import_s adds the
 interpreter's imports of numpy and pumapy, with vtk), solve_s
 (PuMA's own solve timer), the peak resident memory, N and the voxel image's porosity.
+The peak memory includes about 205 MiB that importing pumapy (pyvista, vtk) takes alone
+(rss_after_import_bytes). SC, porosity 0.875, x, defaults (one core): k / L^2 0.03519,
+0.03653, 0.03778 at N = 16, 32, 64 (-11.7%, -8.3%, -5.2% against Zick & Homsy's 0.039850,
+i.e. their drag K +5.5% at 64^3); 141, 276, 541 MINRES iterations; minres agrees with
+``--solver direct`` to 1e-10 at N = 16 and 24.
 """
 from __future__ import annotations
 
