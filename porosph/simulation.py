@@ -178,7 +178,6 @@ class Simulation:
             if self._shares_engine_with(self._engine_from):
                 from porosph.engine.prepare import redirect
                 eng = redirect(self._engine_from.engine, self.particles, self.fluid)
-                eng.damping_rate = self._engine_from.engine.damping_rate
             else:
                 eng = prepare(self.scene, self.particles, self.kernel, self.eos,
                               self.boundary, self.integrator, cfg, self.fluid, self.layout)
