@@ -171,3 +171,30 @@ def test_engine_compiled_once_and_cached_module_name():
     assert sim2.engine.module is sim.engine.module                     # same combination, same module
     sim3 = make_sim(2, kernel="cubic_spline")
     assert sim3.engine.module.__name__ != sim.engine.module.__name__   # another kernel, another module
+
+
+@settings(max_examples=60, deadline=None)
+@given(dim=st.sampled_from([2, 3]), n=st.lists(st.integers(1, 7), min_size=3, max_size=3),
+       per=st.lists(st.booleans(), min_size=3, max_size=3), reach=st.integers(1, 3),
+       seed=st.integers(0, 2**16))
+def test_padded_site_map_reads_the_wrapped_site_of_every_offset(dim, n, per, reach, seed):
+    """pad[gp + poff[kk]] (porosph.engine.prepare.padded_sites) is the site map's entry at
+    the neighbour o of site g wrapped on periodic axes (as often as the reach needs), and -1
+    off a closed axis: the pair loops' lookup without a wrap test."""
+    from porosph.engine.prepare import padded_sites
+    rng = np.random.default_rng(seed)
+    n = np.array(n[:dim] + [1] * (3 - dim), np.int64)
+    site = rng.integers(-5, 50, int(np.prod(n))).astype(np.int32)
+    rngo = np.arange(-reach, reach + 1)
+    off = np.zeros((rngo.size ** dim, 3), np.int64)
+    for d, g in enumerate(np.meshgrid(*[rngo] * dim, indexing="ij")):
+        off[:, d] = g.ravel()
+    pad, pn, pw, poff = padded_sites(site, n, off, np.array(per, np.int64), dim)
+    for g in np.ndindex(*n[::-1]):
+        g = np.array(g[::-1])
+        gp = (g[0] + pw[0]) + pn[0] * ((g[1] + pw[1]) + pn[1] * (g[2] + pw[2]))
+        for kk, o in enumerate(off):
+            s = g + o
+            inside = all(per[d] or 0 <= s[d] < n[d] for d in range(3))
+            want = site[int(np.sum((s % n) * [1, n[0], n[0] * n[1]]))] if inside else -1
+            assert pad[gp + poff[kk]] == want

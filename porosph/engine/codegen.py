@@ -50,29 +50,15 @@ def _outdent(text: str, n: int) -> str:
 
 # The same pairs on the fixed lattice of the creeping-flow mode: particles stay at their sites,
 # so the neighbours of every particle are the same integer offsets, and r, |r|, W and
-# (1/r) dW/dr are per-offset constants computed once. ``site`` maps a lattice site to its
-# particle: a fluid index >= 0, a solid index js as -js - 2, -1 for none (culled or absent).
-# Periodic axes wrap the site index; off a non-periodic axis there is no site.
+# (1/r) dW/dr are per-offset constants computed once. ``pad`` maps a lattice site to its
+# particle: a fluid index >= 0, a solid index js as -js - 2, -1 for none (culled or absent),
+# on the site lattice widened by the stencil's reach on each side (the periodic image's sites
+# on a periodic axis, -1 off a closed one), so that a neighbour's entry is the particle's own
+# plus the offset's constant ``poff``: no wrap test in the loop.
 _STENCIL_LOOP = """\
+gp = (g0 + pw0) + pn0 * ((g1 + pw1) + pn1 * (g2 + pw2))
 for kk in range(noff):
-    s0 = g0 + off[kk, 0]
-    if s0 < 0 or s0 >= lat0:
-        if not per0:
-            continue
-        s0 = s0 + lat0 if s0 < 0 else s0 - lat0
-    s1 = g1 + off[kk, 1]
-    if s1 < 0 or s1 >= lat1:
-        if not per1:
-            continue
-        s1 = s1 + lat1 if s1 < 0 else s1 - lat1
-    s2 = 0
-    if D == 3:
-        s2 = g2 + off[kk, 2]
-        if s2 < 0 or s2 >= lat2:
-            if not per2:
-                continue
-            s2 = s2 + lat2 if s2 < 0 else s2 - lat2
-    code = site[s0 + lat0 * (s1 + lat1 * s2)]
+    code = pad[gp + poff[kk]]
     if {test}:
         continue
     j = {index}
@@ -177,7 +163,6 @@ PROLOGUE = """\
     fnorm = P.sigma_h * hinv           # dW/dr = (sigma_d / h^d) (1/h) df/dq"""
 
 STENCIL_PROLOGUE = """
-    site = ST.site
     off = ST.off
     roff = ST.r
     rr2off = ST.rr2
@@ -187,15 +172,16 @@ STENCIL_PROLOGUE = """
     fsite = ST.fsite
     ssite = ST.ssite
     noff = off.shape[0]
-    lat0 = ST.n[0]
-    lat1 = ST.n[1]
-    lat2 = ST.n[2]
-    per0 = P.per[0] != 0
-    per1 = P.per[1] != 0
-    per2 = P.per[2] != 0
     sptr = ST.s_ptr
     snbr = ST.s_nbr
-    soff = ST.s_off"""
+    soff = ST.s_off
+    pad = ST.pad
+    poff = ST.poff
+    pn0 = ST.pn[0]
+    pn1 = ST.pn[1]
+    pw0 = ST.pw[0]
+    pw1 = ST.pw[1]
+    pw2 = ST.pw[2]"""
 
 SITE_OF_FLUID = """\
         g0 = fsite[i, 0]

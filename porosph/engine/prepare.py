@@ -298,5 +298,26 @@ def stencil(eng: PreparedEngine) -> Stencil:
                           "(lower h/dx or use run.mode: dynamic)")
     site, fsite, ssite = site.astype(np.int32), fsite.astype(np.int32), ssite.astype(np.int32)
     s_ptr, s_nbr, s_off = solid_fluid_pairs(site, n, ssite, off, eng.P.per, dim)
+    pad, pn, pw, poff = padded_sites(site, n, off, eng.P.per, dim)
     return Stencil(site=site, n=n, fsite=fsite, ssite=ssite, off=off, r=r, rr2=rr2, rr=rr,
-                   F=F, W=W, s_ptr=s_ptr, s_nbr=s_nbr, s_off=s_off)
+                   F=F, W=W, s_ptr=s_ptr, s_nbr=s_nbr, s_off=s_off, pad=pad, pn=pn, pw=pw,
+                   poff=poff)
+
+
+def padded_sites(site, n, off, per, dim):
+    """The site map widened by the stencil's reach on each side of each used axis: a periodic
+    axis takes the sites of its image (wrapped as often as the reach needs), a closed one -1.
+    A neighbour's entry is then pad[gp + poff[kk]], gp the particle's own site in the widened
+    map; the pair loops need no wrap test. Returns (pad, pn, pw, poff)."""
+    n = np.asarray(n, np.int64)
+    pw = np.zeros(3, np.int64)
+    pw[:dim] = np.abs(off[:, :dim]).max(axis=0) if off.size else 0
+    grid = site.reshape(int(n[2]), int(n[1]), int(n[0]))          # (z, y, x): x fastest
+    for d in range(dim):
+        widths = [(0, 0)] * 3
+        widths[2 - d] = (int(pw[d]), int(pw[d]))
+        grid = (np.pad(grid, widths, mode="wrap") if per[d] else
+                np.pad(grid, widths, mode="constant", constant_values=-1))
+    pn = n + 2 * pw
+    poff = off[:, 0] + pn[0] * (off[:, 1] + pn[1] * off[:, 2])
+    return np.ascontiguousarray(grid.ravel()), pn, pw, poff.astype(np.int64)

@@ -30,6 +30,8 @@ Params = namedtuple("Params", [
 # its particle (fluid index >= 0, solid index js as -js - 2, -1: none); fsite/ssite are the
 # sites of the fluid/solid particles; off the integer offsets inside the kernel support (0
 # excluded) with their r = x_i - x_j, |r|^2, |r|, (1/r) dW/dr and W; s_ptr, s_nbr, s_off the
-# fluid neighbours of each solid particle and their offsets (porosph.engine.stencil_pairs).
+# fluid neighbours of each solid particle and their offsets (porosph.engine.stencil_pairs);
+# pad the site map widened by pw sites on each side of each axis (pn sites per axis: periodic
+# images, or -1 off a closed face) and poff each offset's shift in it.
 Stencil = namedtuple("Stencil", ["site", "n", "fsite", "ssite", "off", "r", "rr2", "rr", "F", "W",
-                                 "s_ptr", "s_nbr", "s_off"])
+                                 "s_ptr", "s_nbr", "s_off", "pad", "pn", "pw", "poff"])

@@ -208,8 +208,9 @@ class VCycle:
             self.levels.append({"A": A_arrays, "dinv": dinv, "P": _csr(lev.P),
                                 "R": _csr(lev.P.T), "theta": (hi + lo) / 2,
                                 "delta": (hi - lo) / 2,
-                                "b": np.zeros((n, k)), "x": np.zeros((n, k)),
-                                "work": [np.zeros((n, k)) for _ in range(3)]})
+                                # written before read (np.empty: huge pages, see _GMRES)
+                                "b": np.empty((n, k)), "x": np.empty((n, k)),
+                                "work": [np.empty((n, k)) for _ in range(3)]})
         coarse = ml.levels[-1].A.toarray()
         self.coarse_inverse = np.linalg.pinv(coarse)
         nc = coarse.shape[0]
