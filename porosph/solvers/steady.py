@@ -81,6 +81,9 @@ NEWTON_FORCING = 1e-2
 NEWTON_MAX_STEPS = 30
 NEWTON_BACKTRACK = 6
 NEWTON_ACCEPT = 2.0
+# ... or, checked every run.steady_check_every iterations, until the step's change of k is
+# known to this share of run.tolerance
+NEWTON_K_SHARE = 0.1
 # The stop criterion's envelope: the largest of this many consecutive changes of k against
 # the largest of the as many before (_tail_estimate).
 ENVELOPE_WINDOW = 3
@@ -563,7 +566,8 @@ class SteadySolver:
         J(x_k) dx = -R(x_k) solved by the same preconditioned GMRES as the creeping mode, its
         products the engine's rate pass differenced about x_k (Knoll & Keyes 2004, J. Comput.
         Phys. 193, 357: Jacobian-free Newton-Krylov), to the relative residual
-        NEWTON_FORCING. The first step, from rest, is the Stokes solution (the advection
+        NEWTON_FORCING or until the step's change of k is known to NEWTON_K_SHARE of
+        run.tolerance (its tail estimate, as in the creeping solve). The first step, from rest, is the Stokes solution (the advection
         terms are quadratic: their Jacobian at rest vanishes). A step that raises the
         residual more than NEWTON_ACCEPT-fold is halved (backtracking, up to NEWTON_BACKTRACK
         times: the residual norm is dominated by the slow near-null pressure modes once the
@@ -580,6 +584,7 @@ class SteadySolver:
         v = np.zeros((nf, D))
         rho = np.full(nf, rho0)
         eps = 1e-3 * math.sqrt(nf * (D + 1))
+        kfun = self._k_functional()
 
         def residual(v, rho):
             a, d = self._rates(v, rho)
@@ -594,9 +599,10 @@ class SteadySolver:
 
             matvec = self._jacobian(v_base, rho_base, R_base, eps)
             gm = _GMRES(matvec, precond, -R_base,
-                        min(self.restart, self.maxit, nf * (D + 1)))
+                        min(self.restart, self.maxit, nf * (D + 1)), functional=kfun)
             nbytes = max(nbytes, gm.nbytes)
-            res = 1.0
+            k_base = self._permeability(v_base) if step else 0.0
+            res, last_dk, changes = 1.0, None, []
             while res > NEWTON_FORCING and total + gm.total < self.maxit:
                 res = gm.step()
                 if not (math.isfinite(res) and gm.start_residual < DIVERGED):
@@ -604,6 +610,20 @@ class SteadySolver:
                         f"the steady solver's Newton step {step + 1} diverged: relative "
                         f"residual {max(res, gm.start_residual):.3g} at its iteration "
                         f"{gm.total} (boundary {self.boundary_name}); use run.solver: march")
+                if gm.total % self.check:
+                    continue
+                # the step's change of k, linear in the iterate: once it is known to a
+                # tenth of run.tolerance (the same tail estimate as the creeping solve),
+                # more Krylov iterations only resolve the slow pressure modes, which leave
+                # k alone
+                dk = gm.functional_value()
+                scale = abs(k_base + dk)
+                if last_dk is not None and scale > 0:
+                    changes.append(abs(dk - last_dk) / scale)
+                    est = _tail_estimate(changes)
+                    if est is not None and est < NEWTON_K_SHARE * self.tol:
+                        break
+                last_dk = dk
             total += gm.total
             dv, dr = self._unpack(gm.solution())
             r_old, lam = float(norm2(R_base)), 1.0
