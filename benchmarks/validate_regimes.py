@@ -133,24 +133,26 @@ def report():
         sub = [r for r in rows if r["array"] == a]
         tre = sorted({r["target_reynolds"] for r in sub})
         md += [f"### {a.replace('_', ', solid fraction ')}", "",
-               "| Re (target) | k_FEM (m^2) | " + " | ".join(f"{n} across" for n in res)
+               "| Re (target) | k_FEM (m^2; per resolution where its fitted cell differs) | "
+               + " | ".join(f"{n} across" for n in res)
                + " |", "|---|---|" + "---|" * len(res)]
         for re in tre:
             cells = []
-            kf = None
+            kfs = []
             for n in res:
                 r = next((r for r in sub if r["resolution"] == n and r["target_reynolds"] == re),
                          None)
                 if r is None:
                     cells.append("")
                     continue
-                kf = r["k_fem"] or kf
+                if r["k_fem"] and f"{r['k_fem']:.4g}" not in kfs:
+                    kfs.append(f"{r['k_fem']:.4g}")
                 e = ("no steady FEM solution" if r["error"] is None
                      else f"{100 * r['error']:+.2f}%") + f" (Re {r['reynolds']:.3g})"
                 if not r["converged"]:
                     e += " not converged"
                 cells.append(e if r["resolved"] else f"[{e}]")
-            md.append(f"| {re:g} | {'' if kf is None else f'{kf:.4g}'} | "
+            md.append(f"| {re:g} | {' / '.join(kfs)} | "
                       + " | ".join(cells) + " |")
         lim = {n: next(r["resolved_reynolds"] for r in sub if r["resolution"] == n)
                for n in res if any(r["resolution"] == n for r in sub)}
