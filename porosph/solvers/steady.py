@@ -601,7 +601,7 @@ class SteadySolver:
             gm = _GMRES(matvec, precond, -R_base,
                         min(self.restart, self.maxit, nf * (D + 1)), functional=kfun)
             nbytes = max(nbytes, gm.nbytes)
-            k_base = self._permeability(v_base) if step else 0.0
+            k_base = 0.0 if k_last is None else k_last       # the k of v_base
             res, last_dk, changes = 1.0, None, []
             while res > NEWTON_FORCING and total + gm.total < self.maxit:
                 res = gm.step()
