@@ -73,6 +73,17 @@ class PreparedEngine:
     def n_fluid(self) -> int:
         return self.S.x.shape[0]
 
+    def fluid_pairs(self, off):
+        """Every (fluid i, fluid j, offset index) pair of the fixed lattice at the integer
+        offsets off (within the stencil's reach), in the order of i and then of the offset
+        (porosph.engine.stencil_pairs.lattice_pairs)."""
+        from porosph.engine.stencil_pairs import lattice_pairs
+        ST = self.ST
+        ptr, cols, kks = lattice_pairs(ST.pad, ST.pn, ST.pw, ST.fsite,
+                                       padded_offsets(off, ST.pn, ST.pw))
+        rows = np.repeat(np.arange(self.n_fluid), np.diff(ptr))
+        return rows, cols.astype(np.int64), kks.astype(np.int64)
+
     @property
     def n_solid(self) -> int:
         return self.P.xs.shape[0]
@@ -261,7 +272,7 @@ def stencil(eng: PreparedEngine) -> Stencil:
     lo + (g + 1/2) dx of the box lattice, and its neighbours are the sites at the integer
     offsets o with |o| dx inside the support; r = -o dx, so the kernel values are per-offset
     constants."""
-    from porosph.engine.stencil_pairs import solid_fluid_pairs
+    from porosph.engine.stencil_pairs import lattice_pairs
     dim, dx, lo, kernel, h, rc = eng.dim, eng.dx, eng.lo, eng.kernel, eng.h, eng.support
     n = pad3(eng.lattice_shape, dim, 1).astype(np.int64)
 
@@ -297,8 +308,8 @@ def stencil(eng: PreparedEngine) -> Stencil:
                           f"mode's neighbour lists hold at most {np.iinfo(np.int16).max} "
                           "(lower h/dx or use run.mode: dynamic)")
     site, fsite, ssite = site.astype(np.int32), fsite.astype(np.int32), ssite.astype(np.int32)
-    s_ptr, s_nbr, s_off = solid_fluid_pairs(site, n, ssite, off, eng.P.per, dim)
     pad, pn, pw, poff = padded_sites(site, n, off, eng.P.per, dim)
+    s_ptr, s_nbr, s_off = lattice_pairs(pad, pn, pw, ssite, poff)
     return Stencil(site=site, n=n, fsite=fsite, ssite=ssite, off=off, r=r, rr2=rr2, rr=rr,
                    F=F, W=W, s_ptr=s_ptr, s_nbr=s_nbr, s_off=s_off, pad=pad, pn=pn, pw=pw,
                    poff=poff)
@@ -319,5 +330,14 @@ def padded_sites(site, n, off, per, dim):
         grid = (np.pad(grid, widths, mode="wrap") if per[d] else
                 np.pad(grid, widths, mode="constant", constant_values=-1))
     pn = n + 2 * pw
-    poff = off[:, 0] + pn[0] * (off[:, 1] + pn[1] * off[:, 2])
-    return np.ascontiguousarray(grid.ravel()), pn, pw, poff.astype(np.int64)
+    return np.ascontiguousarray(grid.ravel()), pn, pw, padded_offsets(off, pn, pw)
+
+
+def padded_offsets(off, pn, pw):
+    """Each offset's shift in the widened site map of shape pn, widths pw (padded_sites); an
+    offset must stay within the widths."""
+    off = np.asarray(off, np.int64)
+    if off.size and np.any(np.abs(off) > pw[None, :]):
+        raise ValueError(f"lattice offsets reach {np.abs(off).max(axis=0).tolist()} sites; the "
+                         f"site map is widened by {pw.tolist()}")
+    return (off[:, 0] + pn[0] * (off[:, 1] + pn[1] * off[:, 2])).astype(np.int64)

@@ -1,5 +1,6 @@
-"""The fluid neighbours of every solid particle on the fixed lattice (creeping mode), as a
-compressed list of (fluid index, stencil offset) pairs.
+"""The fluid neighbours of particles on the fixed lattice (creeping mode), as a compressed
+list of (fluid index, stencil offset) pairs: those of every solid particle for the solid pass,
+and those of the fluid particles for the steady solver's assembled operators.
 
 The solid pass (extrapolated pressure, the adjoint's Q_s) needs only the fluid neighbours of
 each solid particle. Walking the whole stencil for each of them visits every offset, and near
@@ -15,50 +16,37 @@ from numba import njit, prange
 
 
 @njit(cache=True, inline="always")
-def _wrap(s, n, per):
-    if s < 0 or s >= n:
-        if not per:
-            return -1
-        return s + n if s < 0 else s - n
-    return s
+def _widened(sites, pn, pw, i):
+    """The entry of the particle at sites[i] in the widened site map."""
+    return (sites[i, 0] + pw[0]) + pn[0] * ((sites[i, 1] + pw[1]) + pn[1] * (sites[i, 2] + pw[2]))
 
 
 @njit(cache=True, parallel=True)
-def solid_fluid_pairs(site, n, ssite, off, per, dim):
-    """(ptr, nbr, koff): the fluid neighbours of solid particle i are nbr[ptr[i]:ptr[i+1]] at
-    stencil offsets koff[...] (offset order)."""
-    ns = ssite.shape[0]
-    noff = off.shape[0]
+def lattice_pairs(pad, pn, pw, sites, poff):
+    """(ptr, nbr, koff): the fluid neighbours of the particle at sites[i] are
+    nbr[ptr[i]:ptr[i+1]] at the offsets koff[...] (offset order), read from the widened site
+    map (porosph.engine.prepare.padded_sites: pad, its shape pn and widths pw, each offset's
+    shift poff)."""
+    ns = sites.shape[0]
+    noff = poff.shape[0]
     cnt = np.zeros(ns + 1, np.int64)
     for i in prange(ns):
+        g = _widened(sites, pn, pw, i)
         c = 0
         for kk in range(noff):
-            j = _fluid_at(site, n, ssite, off, per, dim, i, kk)
-            if j >= 0:
+            if pad[g + poff[kk]] >= 0:
                 c += 1
         cnt[i + 1] = c
     ptr = np.cumsum(cnt)
     nbr = np.empty(ptr[ns], np.int32)
     koff = np.empty(ptr[ns], np.int16)
     for i in prange(ns):
+        g = _widened(sites, pn, pw, i)
         p = ptr[i]
         for kk in range(noff):
-            j = _fluid_at(site, n, ssite, off, per, dim, i, kk)
+            j = pad[g + poff[kk]]
             if j >= 0:
                 nbr[p] = j
                 koff[p] = kk
                 p += 1
     return ptr, nbr, koff
-
-
-@njit(cache=True, inline="always")
-def _fluid_at(site, n, ssite, off, per, dim, i, kk):
-    s0 = _wrap(ssite[i, 0] + off[kk, 0], n[0], per[0] != 0)
-    s1 = _wrap(ssite[i, 1] + off[kk, 1], n[1], per[1] != 0)
-    s2 = 0
-    if dim == 3:
-        s2 = _wrap(ssite[i, 2] + off[kk, 2], n[2], per[2] != 0)
-    if s0 < 0 or s1 < 0 or s2 < 0:
-        return -1
-    code = site[s0 + n[0] * (s1 + n[1] * s2)]
-    return code if code >= 0 else -1

@@ -93,61 +93,6 @@ ENVELOPE_WINDOW = 3
 # Assembled parts of the preconditioner
 # --------------------------------------------------------------------------------------------
 
-@njit(cache=True, inline="always")
-def _stencil_site(fsite, off, n, per, i, kk):
-    """The site index of fluid i's neighbour at offset kk (-1 across a closed face)."""
-    s0 = fsite[i, 0] + off[kk, 0]
-    s1 = fsite[i, 1] + off[kk, 1]
-    s2 = fsite[i, 2] + off[kk, 2]
-    if s0 < 0 or s0 >= n[0]:
-        if per[0] == 0:
-            return -1
-        s0 %= n[0]
-    if s1 < 0 or s1 >= n[1]:
-        if per[1] == 0:
-            return -1
-        s1 %= n[1]
-    if s2 < 0 or s2 >= n[2]:
-        if per[2] == 0:
-            return -1
-        s2 %= n[2]
-    return s0 + n[0] * (s1 + n[1] * s2)
-
-
-@njit(cache=True, parallel=True)
-def _stencil_pairs(site, n, fsite, off, per):
-    """Every (fluid i, fluid j, offset index) pair of the lattice stencil, in the order of i
-    and then of the offset: counted, then written, over the threads."""
-    nf = fsite.shape[0]
-    count = np.zeros(nf + 1, np.int64)
-    for i in prange(nf):
-        c = 0
-        for kk in range(off.shape[0]):
-            g = _stencil_site(fsite, off, n, per, i, kk)
-            if g >= 0 and site[g] >= 0:
-                c += 1
-        count[i + 1] = c
-    ptr = np.cumsum(count)
-    rows = np.empty(ptr[-1], np.int64)
-    cols = np.empty(ptr[-1], np.int64)
-    kks = np.empty(ptr[-1], np.int64)
-    for i in prange(nf):
-        k = ptr[i]
-        for kk in range(off.shape[0]):
-            g = _stencil_site(fsite, off, n, per, i, kk)
-            if g >= 0 and site[g] >= 0:
-                rows[k] = i
-                cols[k] = site[g]
-                kks[k] = kk
-                k += 1
-    return rows, cols, kks
-
-
-def _pairs(eng, off):
-    return _stencil_pairs(eng.ST.site, eng.ST.n.astype(np.int64),
-                          eng.ST.fsite.astype(np.int64), off.astype(np.int64), eng.P.per)
-
-
 def viscous_operator(eng):
     """-A at rest as a sparse matrix (positive semi-definite): the fluid-fluid pairs of the
     viscous term, Morris et al. (1997) eq. (8), m 2 mu / rho0^2 r^2 F / (r^2 + eta^2), and on
@@ -156,7 +101,7 @@ def viscous_operator(eng):
     velocities) are left to the Krylov method."""
     import scipy.sparse as sp
     ST, P = eng.ST, eng.P
-    rows, cols, kks = _pairs(eng, ST.off)
+    rows, cols, kks = eng.fluid_pairs(ST.off)
     coef = P.m * 2.0 * P.mu / P.rho0 ** 2
     vals = coef * ST.rr2[kks] * ST.F[kks] / (ST.rr2[kks] + P.eta2)     # F < 0: off-diagonal
     lam = eng.rest_viscous_diagonal
@@ -176,7 +121,7 @@ def site_laplacian(eng):
     for d in range(dim):
         off[2 * d, d] = 1
         off[2 * d + 1, d] = -1
-    rows, cols, _ = _pairs(eng, off)
+    rows, cols, _ = eng.fluid_pairs(off)
     nf = eng.n_fluid
     adj = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(nf, nf))
     deg = np.asarray(adj.sum(axis=1)).ravel()
@@ -567,7 +512,8 @@ class SteadySolver:
         products the engine's rate pass differenced about x_k (Knoll & Keyes 2004, J. Comput.
         Phys. 193, 357: Jacobian-free Newton-Krylov), to the relative residual
         NEWTON_FORCING or until the step's change of k is known to NEWTON_K_SHARE of
-        run.tolerance (its tail estimate, as in the creeping solve). The first step, from rest, is the Stokes solution (the advection
+        run.tolerance (its tail estimate, as in the creeping solve). The first step, from
+        rest, is the Stokes solution (the advection
         terms are quadratic: their Jacobian at rest vanishes). A step that raises the
         residual more than NEWTON_ACCEPT-fold is halved (backtracking, up to NEWTON_BACKTRACK
         times: the residual norm is dominated by the slow near-null pressure modes once the
