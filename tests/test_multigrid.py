@@ -89,3 +89,79 @@ def test_krylov_products_do_not_depend_on_the_thread_count():
     assert nz == pytest.approx(np.linalg.norm(w - h @ V), rel=1e-12)
     for h2, z2, nz2 in got[1:]:
         assert np.array_equal(h, h2) and np.array_equal(z, z2) and nz == nz2
+
+
+def _prepared(cfg):
+    import porosph as pph
+    return pph.Simulation.from_config(cfg).prepare()
+
+
+def _lattice_cases(tmp_path):
+    img = np.full((10, 11, 12), 200, np.uint8)           # (z, y, x): a random CT sample
+    rng = np.random.default_rng(3)
+    img[rng.random(img.shape) < 0.7] = 10
+    np.save(tmp_path / "pores.npy", img)
+    fluid3 = {"body_force": [1.0, 0.0, 0.0], "reynolds": 0.01}
+    return {
+        # 2D periodic array; plates: a closed axis (the walls pad with solid)
+        "cylinders 2D": {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.2,
+                                                      "cell_size": 1e-3},
+                         "resolution": 12, "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01}},
+        "plates 2D": {"dimension": 2, "geometry": {"type": "plates", "gap": 1e-3},
+                      "resolution": 10, "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01}},
+        # a small periodic cell: the stencil's reach takes images across every face
+        "SC 10^3": {"dimension": 3, "geometry": {"type": "lattice", "lattice": "sc",
+                                                "cell_size": 1e-3, "porosity": 0.8},
+                   "resolution": 10, "fluid": fluid3},
+        "CT": {"dimension": 3, "geometry": {"type": "ct", "path": str(tmp_path / "pores.npy"),
+                                            "voxel_size": 1e-5, "threshold": 100},
+               "fluid": fluid3},
+    }
+
+
+def test_lattice_operator_is_the_assembled_operator(tmp_path):
+    """The matrix-free stencil products (porosph.solvers.lattice_operator) equal the sparse
+    matrices they replace on the finest levels, for the viscous operator and the site
+    Laplacian, on periodic and closed axes, in 2D and 3D, for 1 to 3 vectors, with and
+    without the added B (also in place)."""
+    from porosph.solvers.lattice_operator import LatticeOperator
+    from porosph.solvers.steady import (site_laplacian, site_stencil, viscous_operator,
+                                        viscous_stencil)
+    rng = np.random.default_rng(0)
+    for name, cfg in _lattice_cases(tmp_path).items():
+        eng = _prepared(cfg)
+        for assembled, stencil in ((viscous_operator, viscous_stencil),
+                                   (site_laplacian, site_stencil)):
+            A = assembled(eng)
+            op = LatticeOperator(eng.ST, *stencil(eng))
+            n = A.shape[0]
+            for k in (1, 2, 3):
+                X = rng.standard_normal((n, k))
+                B = rng.standard_normal((n, k))
+                want = A @ X
+                scale = np.abs(want).max()
+                Y = np.empty((n, k))
+                op.product(X, Y, Y, 1.0, 0.0)
+                assert np.abs(Y - want).max() <= 1e-13 * scale, (name, assembled.__name__, k)
+                op.product(X, Y, B, -2.0, 0.5)
+                assert np.abs(Y - (-2.0 * want + 0.5 * B)).max() <= 1e-13 * scale
+                Y = B.copy()
+                op.product(X, Y, Y, 1.0, 1.0)                   # in place: Y += A X
+                assert np.abs(Y - (want + B)).max() <= 1e-13 * scale
+            assert np.allclose(op @ X[:, 0], want[:, 0], rtol=0, atol=1e-13 * scale)
+
+
+def test_vcycle_on_the_lattice_operator_is_the_assembled_cycle(tmp_path):
+    """The V-cycle with the stencil on its finest level is the cycle of the sparse matrix to
+    round-off, and stores less than that matrix."""
+    from porosph.solvers.lattice_operator import LatticeOperator
+    from porosph.solvers.multigrid import VCycle
+    from porosph.solvers.steady import viscous_operator, viscous_stencil
+    eng = _prepared(_lattice_cases(tmp_path)["SC 10^3"] | {"resolution": 16})
+    A = viscous_operator(eng)
+    B = np.cos(np.arange(A.shape[0] * 3) * 0.37).reshape(-1, 3)
+    plain = VCycle(A, 3)
+    fast = VCycle(A, 3, finest=LatticeOperator(eng.ST, *viscous_stencil(eng)))
+    X, Y = plain(B), fast(B)
+    assert np.abs(X - Y).max() <= 1e-12 * np.abs(X).max()
+    assert fast.nbytes < plain.nbytes

@@ -96,16 +96,6 @@ def _product(indptr, indices, data, X, Y, B, alpha, beta):
                 Y[i, c] = alpha * s if beta == 0.0 else alpha * s + beta * B[i, c]
 
 
-def _spmm(indptr, indices, data, X, Y, add):
-    """Y = A X, or Y += A X."""
-    _product(indptr, indices, data, X, Y, Y, 1.0, 1.0 if add else 0.0)
-
-
-def _residual(indptr, indices, data, b, x, r):
-    """r = b - A x."""
-    _product(indptr, indices, data, x, r, b, -1.0, 1.0)
-
-
 @njit(cache=True, parallel=True)
 def _scaled(dinv, r, theta, d):
     """r <- D^-1 r, d = r / theta."""
@@ -128,22 +118,23 @@ def _chebyshev_update(x, d, r, t, dinv, last, c1, c2):
                 d[i, c] = c1 * d[i, c] + c2 * r[i, c]
 
 
-def _chebyshev(indptr, indices, data, dinv, b, x, zero, degree, theta, delta, r, d, t):
+def _chebyshev(apply, dinv, b, x, zero, degree, theta, delta, r, d, t):
     """x <- x + the Chebyshev correction of the given degree for A x = b, Jacobi scaled,
     for the eigenvalues of D^-1 A in [theta - delta, theta + delta] (Saad 2003, Alg. 12.1);
-    ``zero``: x starts at 0 (no first product)."""
+    ``apply(X, Y, B, alpha, beta)``: Y = alpha A X + beta B; ``zero``: x starts at 0 (no first
+    product)."""
     if zero:
         x[...] = 0.0
         r[...] = b
     else:
-        _product(indptr, indices, data, x, r, b, -1.0, 1.0)
+        apply(x, r, b, -1.0, 1.0)
     _scaled(dinv, r, theta, d)
     sigma = theta / delta
     rho = 1.0 / sigma
     for it in range(degree):
         last = it == degree - 1
         if not last:
-            _product(indptr, indices, data, d, t, t, 1.0, 0.0)
+            apply(d, t, t, 1.0, 0.0)
         rho_next = 1.0 / (2.0 * sigma - rho)
         _chebyshev_update(x, d, r, t, dinv, last, rho_next * rho, 2.0 * rho_next / delta)
         rho = rho_next
@@ -169,16 +160,30 @@ def _csr(M):
             np.ascontiguousarray(M.data, dtype=np.float64))
 
 
-def _spectral_radius(A, dinv, iterations=30):
-    """The largest eigenvalue of D^-1 A (A symmetric positive semi-definite; its _csr
-    arrays) by power iteration from a fixed start vector; a few per cent low at most, hence
+class _CSR:
+    """A sparse matrix's arrays (_csr) and its product in the form the cycle calls."""
+
+    def __init__(self, M):
+        self.arrays = _csr(M)
+
+    def product(self, X, Y, B, alpha, beta):
+        _product(*self.arrays, X, Y, B, alpha, beta)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in self.arrays)
+
+
+def _spectral_radius(apply, dinv, iterations=30):
+    """The largest eigenvalue of D^-1 A (A symmetric positive semi-definite, ``apply`` its
+    product) by power iteration from a fixed start vector; a few per cent low at most, hence
     UPPER. The products are the cycle's own, over the threads."""
     n = dinv.shape[0]
     x = np.linspace(1.0, 2.0, n).reshape(n, 1)
     y = np.empty((n, 1))
     lam = 0.0
     for _ in range(iterations):
-        _product(*A, x, y, y, 1.0, 0.0)
+        apply(x, y, y, 1.0, 0.0)
         y[:, 0] *= dinv
         ny = float(np.linalg.norm(y))
         lam = ny / float(np.linalg.norm(x))
@@ -191,22 +196,25 @@ class VCycle:
     (``cycle(B)``, B of shape (n, k)); a fixed linear map, as GMRES's right preconditioner
     needs. A: symmetric positive (semi-)definite, scipy sparse."""
 
-    def __init__(self, A, k: int, max_coarse: int = 500):
+    def __init__(self, A, k: int, max_coarse: int = 500, finest=None):
+        """``finest``: an operator equal to A with a faster product (``product(X, Y, B,
+        alpha, beta)``, porosph.solvers.lattice_operator), used on the finest level in place
+        of A's sparse arrays, which the cycle then does not keep."""
         import pyamg
         with seeded(0):
             ml = pyamg.smoothed_aggregation_solver(A.tocsr(), symmetry="symmetric",
                                                    max_coarse=max_coarse)
         self.k = int(k)
         self.levels = []
-        for lev in ml.levels[:-1]:
+        for i, lev in enumerate(ml.levels[:-1]):
             Al = lev.A.tocsr()
             dinv = 1.0 / Al.diagonal()
-            A_arrays = _csr(Al)
-            lam = _spectral_radius(A_arrays, dinv)
+            op = finest if i == 0 and finest is not None else _CSR(Al)
+            lam = _spectral_radius(op.product, dinv)
             lo, hi = LOWER * lam, UPPER * lam
             n = Al.shape[0]
-            self.levels.append({"A": A_arrays, "dinv": dinv, "P": _csr(lev.P),
-                                "R": _csr(lev.P.T), "theta": (hi + lo) / 2,
+            self.levels.append({"A": op, "dinv": dinv, "P": _CSR(lev.P),
+                                "R": _CSR(lev.P.T), "theta": (hi + lo) / 2,
                                 "delta": (hi - lo) / 2,
                                 # written before read (np.empty: huge pages, see _GMRES)
                                 "b": np.empty((n, k)), "x": np.empty((n, k)),
@@ -221,7 +229,7 @@ class VCycle:
     def nbytes(self) -> int:
         total = self.coarse_inverse.nbytes + self.coarse_b.nbytes + self.coarse_x.nbytes
         for L in self.levels:
-            total += sum(a.nbytes for m in ("A", "P", "R") for a in L[m]) + L["dinv"].nbytes
+            total += sum(L[m].nbytes for m in ("A", "P", "R")) + L["dinv"].nbytes
             total += L["b"].nbytes + L["x"].nbytes + sum(w.nbytes for w in L["work"])
         return total
 
@@ -230,18 +238,18 @@ class VCycle:
             _dense(self.coarse_inverse, b, x)
             return
         L = self.levels[level]
-        A = L["A"]
+        apply = L["A"].product
         r, t1, t2 = L["work"]
-        _chebyshev(*A, L["dinv"], b, x, True, DEGREE, L["theta"], L["delta"], r, t1, t2)
-        _residual(*A, b, x, r)
+        _chebyshev(apply, L["dinv"], b, x, True, DEGREE, L["theta"], L["delta"], r, t1, t2)
+        apply(x, r, b, -1.0, 1.0)                      # r = b - A x
         if level + 1 < len(self.levels):
             bc, xc = self.levels[level + 1]["b"], self.levels[level + 1]["x"]
         else:
             bc, xc = self.coarse_b, self.coarse_x
-        _spmm(*L["R"], r, bc, False)
+        L["R"].product(r, bc, bc, 1.0, 0.0)
         self._cycle(level + 1, bc, xc)
-        _spmm(*L["P"], xc, x, True)
-        _chebyshev(*A, L["dinv"], b, x, False, DEGREE, L["theta"], L["delta"], r, t1, t2)
+        L["P"].product(xc, x, x, 1.0, 1.0)
+        _chebyshev(apply, L["dinv"], b, x, False, DEGREE, L["theta"], L["delta"], r, t1, t2)
 
     def __call__(self, B):
         B = np.ascontiguousarray(B, dtype=np.float64)

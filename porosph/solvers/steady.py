@@ -63,6 +63,7 @@ from numba import njit, prange
 
 from porosph.schema import ConfigError
 from porosph.solvers.callbacks import SimulationUnstable
+from porosph.solvers.lattice_operator import LatticeOperator
 from porosph.solvers.multigrid import VCycle, basis_combine, basis_dots, norm2
 
 # The bound on the lattice Schur symbol at the Brillouin-zone corners: the fraction of the
@@ -93,39 +94,55 @@ ENVELOPE_WINDOW = 3
 # Assembled parts of the preconditioner
 # --------------------------------------------------------------------------------------------
 
-def viscous_operator(eng):
-    """-A at rest as a sparse matrix (positive semi-definite): the fluid-fluid pairs of the
-    viscous term, Morris et al. (1997) eq. (8), m 2 mu / rho0^2 r^2 F / (r^2 + eta^2), and on
-    the diagonal the engine's viscous damping rate lambda_i, walls included (the boundary
-    model's share of it, ``viscous_diagonal``); the walls' off-diagonal couplings (ghost
-    velocities) are left to the Krylov method."""
-    import scipy.sparse as sp
+def viscous_stencil(eng):
+    """-A at rest as a lattice stencil (offsets, one coefficient per offset, the diagonal):
+    the fluid-fluid pairs of the viscous term, Morris et al. (1997) eq. (8),
+    m 2 mu / rho0^2 r^2 F / (r^2 + eta^2) at each offset of the engine's stencil, and on the
+    diagonal the engine's viscous damping rate lambda_i, walls included (the boundary model's
+    share of it, ``viscous_diagonal``); the walls' off-diagonal couplings (ghost velocities)
+    are left to the Krylov method."""
     ST, P = eng.ST, eng.P
-    rows, cols, kks = eng.fluid_pairs(ST.off)
     coef = P.m * 2.0 * P.mu / P.rho0 ** 2
-    vals = coef * ST.rr2[kks] * ST.F[kks] / (ST.rr2[kks] + P.eta2)     # F < 0: off-diagonal
+    c = coef * ST.rr2 * ST.F / (ST.rr2 + P.eta2)        # F < 0: off-diagonal
     lam = eng.rest_viscous_diagonal
     if lam is None:
         lam = np.zeros(eng.n_fluid)
         eng.module.viscous_diagonal(eng.S, P, lam)
-    nf = eng.n_fluid
-    return (sp.csr_matrix((vals, (rows, cols)), shape=(nf, nf)) + sp.diags(lam)).tocsr()
+    return ST.off, c, lam
 
 
-def site_laplacian(eng):
-    """The graph Laplacian of the fluid sites over the 2d unit offsets (Neumann at the walls),
-    shifted by 1e-8 of its diagonal so that the constant is not an exact null vector."""
+def viscous_operator(eng):
+    """-A at rest (viscous_stencil) as a sparse matrix (positive semi-definite)."""
     import scipy.sparse as sp
+    off, c, lam = viscous_stencil(eng)
+    rows, cols, kks = eng.fluid_pairs(off)
+    nf = eng.n_fluid
+    return (sp.csr_matrix((c[kks], (rows, cols)), shape=(nf, nf)) + sp.diags(lam)).tocsr()
+
+
+def site_stencil(eng):
+    """The graph Laplacian of the fluid sites over the 2d unit offsets (Neumann at the walls)
+    as a lattice stencil: -1 at each offset, on the diagonal the number of fluid neighbours
+    shifted by 1e-8 of itself (and 1e-12), so that the constant is not an exact null
+    vector."""
     dim = eng.dim
     off = np.zeros((2 * dim, 3), np.int64)
     for d in range(dim):
         off[2 * d, d] = 1
         off[2 * d + 1, d] = -1
+    rows, _, _ = eng.fluid_pairs(off)
+    deg = np.bincount(rows, minlength=eng.n_fluid).astype(float)
+    return off, -np.ones(2 * dim), deg * (1.0 + 1e-8) + 1e-12
+
+
+def site_laplacian(eng):
+    """The site Laplacian (site_stencil) as a sparse matrix."""
+    import scipy.sparse as sp
+    off, _, diag = site_stencil(eng)
     rows, cols, _ = eng.fluid_pairs(off)
     nf = eng.n_fluid
     adj = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(nf, nf))
-    deg = np.asarray(adj.sum(axis=1)).ravel()
-    return (sp.diags(deg * (1.0 + 1e-8) + 1e-12) - adj).tocsr()
+    return (sp.diags(diag) - adj).tocsr()
 
 
 def lattice_schur_symbol(eng, regularisation=SCHUR_REGULARISATION):
@@ -474,9 +491,11 @@ class SteadySolver:
         # (porosph.engine.prepare.redirect)
         key = ("steady_preconditioner", c, nu, eng.dx, SCHUR_REGULARISATION)
         if key not in eng.shared:
-            Mv = VCycle(viscous_operator(eng), D)
+            # the finest levels' products on the lattice (porosph.solvers.lattice_operator)
+            Mv = VCycle(viscous_operator(eng), D,
+                        finest=LatticeOperator(eng.ST, *viscous_stencil(eng)))
             L7 = site_laplacian(eng)
-            Mp = VCycle(L7, 1)
+            Mp = VCycle(L7, 1, finest=LatticeOperator(eng.ST, *site_stencil(eng)))
             level = ComponentLevels(L7)
             pore = LatticeSchur(eng, numba.get_num_threads(), SCHUR_REGULARISATION)
             eng.shared.clear()            # one preconditioner held at a time
