@@ -364,11 +364,11 @@ def expected_steps(cfg, lay, geometry, fluid, dt, sound_speed, window, box_edges
 # run.solver: auto takes the steady solver for a creeping run to steady state whose march is
 # expected to need at least this many steps (expected_steps above, the a-priori
 # relaxation time with the time step before the walls' damping limit, so that the estimate
-# before a run and the run choose alike). One steady iteration costs about 4 to 5 march steps
-# and a solve takes 200 to 300 iterations (docs/benchmarks/steady_scaling.md: SC at 24^3, where
-# the estimate is 2,107 steps and the march took 1,513 in 13.8 s, the steady solver took
-# 14.3 s; at 32^3 and 40^3 it was 2.3 and 4.2 times faster; the estimate runs low at low
-# porosity, where the march needs many more steps than it says).
+# before a run and the run choose alike). One steady iteration costs about 2 (SC at 40^3) to 6
+# (24^3) march steps and a solve takes 100 to 300 iterations (docs/benchmarks/
+# steady_scaling.md: SC at 24^3, where the estimate is 2,107 steps and the march took 1,513 in
+# 6.3 s, the steady solver took 4.3 s; at 32^3 and 40^3 it was 3.3 and 8.9 times faster; the
+# estimate runs low at low porosity, where the march needs many more steps than it says).
 AUTO_STEADY_MIN_STEPS = 1250.0
 # ... or that has at least this many fluid particles: the a-priori count runs 10 times low at
 # low porosity (SC with touching spheres at 40^3: 569 steps expected, 7,200 marched in 219 s;
