@@ -61,6 +61,10 @@ class LatticeOperator:
         self.diagonal = np.ascontiguousarray(diagonal, dtype=np.float64)
         self._grids = {}
 
+    def reserve(self, k):
+        """Allocate the grid for k vectors now (so that ``nbytes`` counts it)."""
+        self._grid(k)
+
     def _grid(self, k):
         if k not in self._grids:
             self._grids[k] = np.zeros(self.n_grid * k)     # non-fluid entries stay zero

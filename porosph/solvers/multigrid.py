@@ -210,6 +210,8 @@ class VCycle:
             Al = lev.A.tocsr()
             dinv = 1.0 / Al.diagonal()
             op = finest if i == 0 and finest is not None else _CSR(Al)
+            if op is finest and hasattr(op, "reserve"):
+                op.reserve(self.k)           # its work grid counted in nbytes from the start
             lam = _spectral_radius(op.product, dinv)
             lo, hi = LOWER * lam, UPPER * lam
             n = Al.shape[0]
