@@ -26,6 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from porosph.engine.prepare import padded_offsets
+
 
 class LatticeOperator:
     """Y = alpha A X + beta B for the stencil operator A of the fixed lattice (see the
@@ -37,10 +39,7 @@ class LatticeOperator:
         pn = [int(v) for v in ST.pn]
         pw = [int(v) for v in ST.pw]
         off = np.asarray(offsets, np.int64).reshape(-1, 3)
-        if off.size and np.any(np.abs(off) > np.asarray(pw)[None, :]):
-            raise ValueError(f"offsets reach {np.abs(off).max(axis=0).tolist()} sites; the "
-                             f"site map is widened by {pw}")
-        self.shape = (int(ST.fsite.shape[0]),) * 2
+        padded_offsets(off, ST.pn, ST.pw)        # raises where an offset leaves the widths
         # the grid: axis 2 fastest (the particles' own order on the lattice)
         self.n_grid = pn[0] * pn[1] * pn[2]
         f = ST.fsite.astype(np.int64)
