@@ -151,6 +151,22 @@ def test_lattice_operator_is_the_assembled_operator(tmp_path):
             assert np.allclose(op @ X[:, 0], want[:, 0], rtol=0, atol=1e-13 * scale)
 
 
+def test_lattice_operator_refuses_offsets_beyond_the_widened_map(tmp_path):
+    """An offset that reaches past the site map's periodic images would read another row's
+    values: it is refused when the operator is built."""
+    import pytest
+
+    from porosph.solvers.lattice_operator import LatticeOperator
+    from porosph.solvers.steady import viscous_stencil
+    eng = _prepared(_lattice_cases(tmp_path)["SC 10^3"])
+    off, c, lam = viscous_stencil(eng)
+    LatticeOperator(eng.ST, off, c, lam)
+    far = np.asarray(off).copy()
+    far[0, 0] = int(eng.ST.pw[0]) + 1
+    with pytest.raises(ValueError, match="widened"):
+        LatticeOperator(eng.ST, far, c, lam)
+
+
 def test_vcycle_on_the_lattice_operator_is_the_assembled_cycle(tmp_path):
     """The V-cycle with the stencil on its finest level is the cycle of the sparse matrix to
     round-off, and stores less than that matrix."""

@@ -26,8 +26,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from porosph.engine.prepare import padded_offsets
-
 
 class LatticeOperator:
     """Y = alpha A X + beta B for the stencil operator A of the fixed lattice (see the
@@ -39,7 +37,9 @@ class LatticeOperator:
         pn = [int(v) for v in ST.pn]
         pw = [int(v) for v in ST.pw]
         off = np.asarray(offsets, np.int64).reshape(-1, 3)
-        padded_offsets(off, ST.pn, ST.pw)        # raises where an offset leaves the widths
+        if off.size and np.any(np.abs(off) > np.asarray(pw)[None, :]):
+            raise ValueError(f"lattice offsets reach {np.abs(off).max(axis=0).tolist()} sites; "
+                             f"the site map is widened by {pw}")
         # the grid: axis 2 fastest (the particles' own order on the lattice)
         self.n_grid = pn[0] * pn[1] * pn[2]
         f = ST.fsite.astype(np.int64)
