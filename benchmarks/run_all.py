@@ -14,6 +14,8 @@ steady          fewer steps to steady state against plain marching
                                              -> steady.md, results/steady_state.json
 peers           PySPH lattice_cylinders side by side (optional: pysph installed)
                           -> peers.md, peers/results/pysph_lattice_cylinders.json
+blas_threads    a run with BLAS on one thread against BLAS on every core
+                                  -> blas_threads.md, results/blas_threads.json
 time_to_k       wall time to 1% of Zick & Homsy against lbmpy (optional: lbmpy installed)
                                -> time_to_k.md, results/time_to_permeability.json
 """
@@ -35,6 +37,7 @@ SUITE = {
     "creeping_step": [PY, str(ROOT / "benchmarks" / "creeping_step.py")],
     "steady": [PY, str(ROOT / "benchmarks" / "steady_state.py")],
     "peers": [PY, str(ROOT / "benchmarks" / "peers" / "pysph_lattice_cylinders.py")],
+    "blas_threads": [PY, str(ROOT / "benchmarks" / "blas_threads.py")],
     "time_to_k": [PY, str(ROOT / "benchmarks" / "time_to_permeability.py")],
 }
 

@@ -197,19 +197,27 @@ class Simulation:
         geometry, usually at a coarser resolution, to start from instead of rest.
         ``out_dir`` is held (porosph.io.folder_lock) while the run writes there: a second run
         on the same folder waits ``lock_wait`` seconds for it, then is refused; every file is
-        written atomically, and the temporaries of a killed run are removed."""
-        if out_dir is None:
-            return self._run(None, resume, progress, quiet, start_from)
-        from porosph.io import OutputError, folder_lock, remove_stale_temporaries
-        out = Path(out_dir)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise OutputError(f"cannot create the output folder {out}: {e.strerror or e}") \
-                from None
-        with folder_lock(out, "run", lock_wait):
-            remove_stale_temporaries(out)
-            return self._run(out, resume, progress, quiet, start_from)
+        written atomically, and the temporaries of a killed run are removed. BLAS (numpy's
+        and scipy's) runs on one thread while the run lasts, beside numba's run.threads; the
+        caller's setting comes back after."""
+        import scipy.linalg  # noqa: F401  (scipy's own OpenBLAS: loaded now, the limit holds it)
+        from threadpoolctl import threadpool_limits
+        # BLAS on one thread while the run lasts: an OpenBLAS call leaves its threads
+        # spinning beside numba's on the same cores (on SC at 48^3 the steady solve took
+        # 10.7 s against 7.9 s with one BLAS thread; docs/benchmarks/blas_threads.md)
+        with threadpool_limits(limits=1, user_api="blas"):
+            if out_dir is None:
+                return self._run(None, resume, progress, quiet, start_from)
+            from porosph.io import OutputError, folder_lock, remove_stale_temporaries
+            out = Path(out_dir)
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise OutputError(f"cannot create the output folder {out}: "
+                                  f"{e.strerror or e}") from None
+            with folder_lock(out, "run", lock_wait):
+                remove_stale_temporaries(out)
+                return self._run(out, resume, progress, quiet, start_from)
 
     def _run(self, out, resume, progress, quiet, start_from) -> Result:
         import numba

@@ -229,3 +229,39 @@ def test_stop_estimate_reads_a_geometric_tail_and_a_zigzag_envelope():
     est = _tail_estimate(zig)
     assert est == pytest.approx(envelope, rel=1e-12) and est < 0.5 * one_by_one
     assert _tail_estimate(zig[:2]) is None and _tail_estimate([1e-3, 1e-4, 0.0]) == 0.0
+
+
+class _BlasThreads:
+    """A run-time plugin that records the BLAS thread counts when the run starts."""
+
+    seen = None
+
+    from porosph.hookspec import hookimpl
+
+    @hookimpl
+    def porosph_run_start(self, simulation):
+        from threadpoolctl import threadpool_info
+        self.seen = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+
+def test_a_run_holds_blas_to_one_thread_and_restores_it():
+    """numpy's BLAS threads spin beside numba's after each call (docs/benchmarks/
+    blas_threads.md): a run holds BLAS to one thread while it lasts, and gives back the
+    caller's setting."""
+    import numpy as np
+    import porosph as pph
+    from threadpoolctl import threadpool_info, threadpool_limits
+    np.ones((4, 4)) @ np.ones((4, 4))                  # numpy's BLAS loaded
+    if not [p for p in threadpool_info() if p["user_api"] == "blas"]:
+        pytest.skip("numpy has no BLAS library that threadpoolctl controls")
+    probe = _BlasThreads()
+    pm = pph.get_manager()
+    pm.register(probe, name="blas_threads")
+    try:
+        with threadpool_limits(limits=2, user_api="blas"):
+            _run(_plates(solver="steady"))
+            after = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    finally:
+        pm.pm.unregister(probe)
+    assert probe.seen and set(probe.seen) == {1}
+    assert set(after) == {2}
