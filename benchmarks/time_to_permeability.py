@@ -65,6 +65,26 @@ print(json.dumps({"k": r.permeability, "steps": r.steps,
 '''
 
 
+# the floor of a porosph process: the interpreter, porosph's imports (numpy, numba, scipy)
+# and one compiled function loaded from numba's cache
+FLOOR = r'''
+import numpy as np
+import porosph
+from porosph.solvers.multigrid import norm2
+norm2(np.ones(8))
+'''
+
+
+def process_floor(repeat=5):
+    """The fastest of ``repeat`` wall times of the FLOOR process (seconds)."""
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", FLOOR], check=True)
+        walls.append(time.perf_counter() - t0)
+    return min(walls)
+
+
 def config(case: str, n: int) -> dict:
     lattice, geo, _ = CASES[case]
     return {"dimension": 3,
@@ -178,6 +198,9 @@ def main(argv=None):
     cold = {"case": a.cases[0], "n": 12, "compile_s": warm["compile_s"],
             "process_wall_s": time.perf_counter() - t0}
     print(f"warm-up: compile or cache load {warm['compile_s']:.1f} s", flush=True)
+    cold["floor_s"] = process_floor()
+    print(f"floor: a porosph process with one compiled function {cold['floor_s']:.2f} s",
+          flush=True)
     for case in a.cases:
         ref, src, roc = reference(case)
         for n in a.porosph:
@@ -291,7 +314,26 @@ def report():
               "not converge), and it runs on one thread. Resolutions "
               "are the listed ones only, so a run between two of them that would reach 1% "
               "sooner is not seen. porosph's rows load a warm engine cache; lbmpy generates "
-              "and compiles its kernel in every process, a few seconds of its wall time."]
+              "its kernel's code in every process (pystencils' cache of compiled kernels "
+              "warm)."]
+    floor = (d.get("cold_compile") or {}).get("floor_s")
+    if floor:
+        budget = []
+        for case in CASES:
+            pr = [r for r in rows if r["case"] == case and r["peer"] == "porosph"]
+            lr = [r for r in rows if r["case"] == case and r["peer"] == "lbmpy"]
+            pf, lf = time_to_1pct(pr)[0], time_to_1pct(lr)[0]
+            if pf is not None and lf is not None:
+                budget.append(f"{CASES[case][2]}: a third of lbmpy's {lf['process_wall_s']:.1f} s "
+                              f"leaves {lf['process_wall_s'] / 3 - floor:.2f} s beyond the floor, "
+                              f"where porosph's fastest run spends "
+                              f"{pf['process_wall_s'] - floor:.2f} s")
+        lines += ["", f"The floor: a process that imports porosph and runs one of its "
+                  f"compiled functions from numba's cache takes {floor:.2f} s on this machine "
+                  "(interpreter, numpy, numba, scipy); no porosph run is faster. What a run "
+                  "has beyond it for the geometry, the wall data, the preconditioner and the "
+                  "solve, to be 3 times faster than lbmpy's fastest run within 1%"
+                  + (": " + "; ".join(budget) + "." if budget else ".")]
     OUT.write_text("\n".join(lines) + "\n")
     print(f"wrote {OUT}")
 
