@@ -367,7 +367,7 @@ def expected_steps(cfg, lay, geometry, fluid, dt, sound_speed, window, box_edges
 # before a run and the run choose alike). One steady iteration costs about 2 (SC at 40^3) to 6
 # (24^3) march steps and a solve takes 100 to 300 iterations (docs/benchmarks/
 # steady_scaling.md: SC at 24^3, where the estimate is 2,107 steps and the march took 1,513 in
-# 6.3 s, the steady solver took 4.3 s; at 32^3 and 40^3 it was 3.3 and 8.9 times faster; the
+# 6.3 s, the steady solver took 2.9 s; at 32^3 and 40^3 it was 3.6 and 9.0 times faster; the
 # estimate runs low at low porosity, where the march needs many more steps than it says).
 AUTO_STEADY_MIN_STEPS = 1250.0
 # ... or that has at least this many fluid particles: the a-priori count runs 10 times low at

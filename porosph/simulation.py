@@ -203,8 +203,8 @@ class Simulation:
         import scipy.linalg  # noqa: F401  (scipy's own OpenBLAS: loaded now, the limit holds it)
         from threadpoolctl import threadpool_limits
         # BLAS on one thread while the run lasts: an OpenBLAS call leaves its threads
-        # spinning beside numba's on the same cores (on SC at 48^3 the steady solve took
-        # 10.7 s against 7.9 s with one BLAS thread; docs/benchmarks/blas_threads.md)
+        # spinning beside numba's on the same cores (on SC at 24^3 the steady solve took
+        # 2.82 s against 1.84 s with one BLAS thread; docs/benchmarks/blas_threads.md)
         with threadpool_limits(limits=1, user_api="blas"):
             if out_dir is None:
                 return self._run(None, resume, progress, quiet, start_from)
