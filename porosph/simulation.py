@@ -268,7 +268,7 @@ class Simulation:
             steady = self._solve_steady(loop, log)
             if rcfg["stability_periods"] > 0 and plan.mode == "eulerian":
                 stability = self._test_stability(loop, log, progress is not False and not quiet,
-                                                 out)
+                                                 out, resume)
         else:
             march(loop, advance, calls, rcfg["max_steps"],
                   end_time=rcfg["end_time"] if stop == "end_time" else float("inf"),
@@ -332,12 +332,16 @@ class Simulation:
                 f"{rep.error_estimate} against run.tolerance {rcfg['tolerance']})")
         return rep
 
-    def _test_stability(self, loop, log, progress, out=None):
+    def _test_stability(self, loop, log, progress, out=None, resume=False):
         """run.stability_periods (porosph.solvers.stability): march the perturbed steady state;
         a stable one is restored exactly and ``loop`` left as the steady solver left it; an
         unstable one is marched on for run.unsteady_periods advective times and ``loop``
         becomes that march. Returns the test's record (with the unsteady flow's averages under
-        "unsteady" where the flow did not settle)."""
+        "unsteady" where the flow did not settle). With an output folder the march writes
+        ``stability_checkpoint.npz`` every run.checkpoint_seconds; ``resume`` continues it
+        from there (the steady state it tests is the checkpoint's), and the file goes once the
+        test has ended."""
+        from porosph.io.checkpoint import load_stability_checkpoint, save_stability_checkpoint
         from porosph.analysis.regimes import unsteady_summary
         from porosph.solvers import stability as stab
         rcfg, eng, plan = self.config["run"], self.engine, self.plan
@@ -367,24 +371,53 @@ class Simulation:
                               "square cylinder array at 50 across turns unstable at Re 50, "
                               "where at 100 and 150 across it is stable, docs/validation/"
                               "regimes_onset.md); refine the resolution"}
-        eng.S.v[:] = stab.perturb(eng, vs, axis)
-        eng.interact()
+        ck = out / "stability_checkpoint.npz" if out is not None else None
+        saved = load_stability_checkpoint(ck, eng.S, self.config) \
+            if resume and ck is not None and ck.exists() else None
+        sub = Loop(eng, plan)
+        phase = {"phase": "test", "t_test": -1.0}
+        if saved is None:
+            eng.S.v[:] = stab.perturb(eng, vs, axis)
+            eng.interact()
+        else:
+            # the march's state and rates, and the steady state it tests, from the checkpoint
+            vs, rs = saved["v_steady"], saved["rho_steady"]
+            sub.t, sub.step, sub.chunk_index = saved["t"], saved["step"], saved["chunk_index"]
+            sub.history = saved["history"]
+            phase.update(phase=saved["phase"], t_test=saved["t_test"])
         advance = eng.chunk_function()
         probe = stab.StabilityProbe(vs)
-        probe.start(eng)
+        if saved is None:
+            probe.start(eng)
+        else:
+            rec = saved["probe"]
+            probe.t, probe.rate, probe.deviation = rec["t"], rec["rate"], rec["deviation"]
+            probe.verdict = rec["verdict"]
+            probe.prev = (probe.t[-1], np.asarray(eng.S.v, float).copy())
+            log(f"porosph: stability test resumed from {ck} at step {sub.step} "
+                f"({phase['phase']} march)")
         check = self._instability_check(out)
         direction = np.asarray(eng.force_direction, float)[:eng.dim]
         calls = [check, probe, stab.VelocityRecord(), cb.Monitors(self.pm.hook, self)]
         if progress:
             calls.append(cb.Progress(rcfg["progress_seconds"], log))
+        if ck is not None:
+            calls.append(cb.Checkpoint(rcfg["checkpoint_seconds"], lambda lp: (
+                save_stability_checkpoint(ck, eng.S, lp, probe, phase["phase"],
+                                          phase["t_test"], vs, rs, self.config))))
+
+        def drop_checkpoint():
+            if ck is not None and ck.exists():
+                ck.unlink()
         log(f"porosph: stability test: the steady state perturbed (eps {stab.EPS:g}) and "
             f"marched for at most {rcfg['stability_periods']:g} advective times "
             f"({rcfg['stability_periods'] * t_adv:.4g} s, dt = {plan.dt:.3g} s)")
-        sub = Loop(eng, plan)
         try:
             T = rcfg["stability_periods"] * t_adv
-            march(sub, advance, calls, rcfg["max_steps"], end_time=T, max_time=T)
+            if phase["phase"] == "test":
+                march(sub, advance, calls, rcfg["max_steps"], end_time=T, max_time=T)
         except SimulationUnstable as e:
+            drop_checkpoint()
             err = SimulationUnstable(f"the stability test's march from the perturbed steady "
                                      f"state (k {k_steady:.6g} m^2, Re {re_steady:.3g}, cell "
                                      f"Reynolds number {cell_re:.3g}): {e}")
@@ -394,6 +427,9 @@ class Simulation:
                              "test_failed": str(e)}
             raise err from None
         sigma, _ = stab.growth_rate(probe.t, probe.rate)
+        # where the test's march ended (resumed past it: the time the checkpoint kept)
+        test_t = sub.t if phase["phase"] == "test" else phase["t_test"]
+        test_step = sub.step if phase["phase"] == "test" else int(round(test_t / plan.dt))
         # unstable: the deviation grew tenfold, or R grows and the deviation ended above its
         # start (a rate at the floor of the march's own drift fits a slope of either sign)
         stable = probe.verdict != "grew" and not (
@@ -407,13 +443,14 @@ class Simulation:
                 "tested": True, "stable": bool(stable), "stopped": probe.verdict or "periods",
                 "steady_permeability": k_steady, "steady_reynolds": re_steady,
                 "steady_cell_reynolds": cell_re,
-                "steps": sub.step, "simulated_time": sub.t,
+                "steps": test_step, "simulated_time": test_t,
                 "deviation_start": probe.deviation[0], "deviation_end": probe.deviation[-1],
                 # a stable state whose deviation ended above its start: the march settled
                 # near, not on, the solver's state (its own discrete steady state)
                 "drifted": bool(stable and probe.deviation[-1] > probe.deviation[0])}
         sd = "n/a" if sigma is None else f"{sigma * t_adv:+.3g}"
         if stable:
+            drop_checkpoint()
             eng.S.v[:] = vs
             eng.S.rho[:] = rs
             eng.interact()
@@ -424,7 +461,8 @@ class Simulation:
         log(f"porosph: stability test: unstable (sigma l/U = {sd}): marching on for "
             f"{rcfg['unsteady_periods']:g} advective times")
         sub.done = False
-        t_test = sub.t
+        t_test = test_t
+        phase.update(phase="unsteady", t_test=t_test)
         T = t_test + rcfg["unsteady_periods"] * t_adv
         # a new steady state counts only over the second half of the march past: while the
         # antisymmetric mode still grows, U changes at second order only
@@ -437,6 +475,7 @@ class Simulation:
         except SimulationUnstable as e:
             # the steady state stands, restored and flagged: one point of a regime map
             # whose unsteady flow this resolution cannot march does not end the map
+            drop_checkpoint()
             vmax = float(np.sqrt((eng.S.v ** 2).sum(axis=1)).max()) if np.isfinite(
                 eng.S.v).all() else float("nan")
             eng.S.v[:] = vs
@@ -451,6 +490,7 @@ class Simulation:
             log(f"porosph: stability test: the march past the unstable steady state failed: "
                 f"{e}")
             return info
+        drop_checkpoint()
         loop.history, loop.step, loop.t = sub.history, sub.step, sub.t
         loop.converged = sub.converged
         loop.stepping_s += sub.stepping_s

@@ -224,3 +224,114 @@ def test_an_unsteady_runs_time_average_is_counted_once():
     m = classify(pts, L, rho, mu)
     assert m["points"][-1]["k_app_over_k"] == pytest.approx(res.permeability / k_ref,
                                                            rel=1e-9)
+
+
+class _Interrupt:
+    """A run-time plugin that kills the run (as a SIGKILL would) once a march passes a step."""
+
+    def __init__(self, at):
+        self.at = at
+
+    from porosph.hookspec import hookimpl
+
+    @hookimpl
+    def porosph_chunk_end(self, simulation, record):
+        if record["step"] >= self.at:
+            raise KeyboardInterrupt
+
+
+class _Steps:
+    """A run-time plugin that records (step, U) at the end of every chunk of a march."""
+
+    def __init__(self):
+        self.steps = []
+
+    from porosph.hookspec import hookimpl
+
+    @hookimpl
+    def porosph_chunk_end(self, simulation, record):
+        self.steps.append((record["step"], record["U"]))
+
+
+def _interrupted_then_resumed(cfg, at, out):
+    """Kill the run once a march passes step ``at``, resume it; (the resumed Result, the
+    (step, U) records of the chunks its march went on with)."""
+    import porosph as pph
+    pm = pph.get_manager()
+    stopper, seen = _Interrupt(at), _Steps()
+    pm.register(stopper, name="interrupt")
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pph.Simulation.from_config(cfg).run(out_dir=out, quiet=True)
+    finally:
+        pm.pm.unregister(stopper)
+    assert (out / "stability_checkpoint.npz").exists() and not (out / "summary.json").exists()
+    pm.register(seen, name="steps")
+    try:
+        resumed = pph.Simulation.from_config(cfg).run(out_dir=out, resume=True, quiet=True)
+    finally:
+        pm.pm.unregister(seen)
+    assert not (out / "stability_checkpoint.npz").exists()     # gone once the test ended
+    return resumed, seen.steps
+
+
+def test_a_killed_stability_test_resumes_where_it_was(tmp_path):
+    """The stability test's march checkpoints (stability_checkpoint.npz, every
+    run.checkpoint_seconds): killed halfway and resumed, it ends as the uninterrupted test
+    does, to the last bit (the same growth rate, steps and restored steady state)."""
+    import numpy as np
+    import porosph as pph
+    cfg = {"dimension": 2,
+           "geometry": {"type": "cylinders", "arrangement": "square", "cell_size": 1e-3,
+                        "solid_fraction": 0.2},
+           "resolution": 16, "fluid": {"body_force": [1.0, 0.0], "reynolds": 3.0},
+           "run": {"mode": "eulerian", "solver": "steady", "tolerance": 1e-6,
+                   "stability_periods": 30, "checkpoint_seconds": 1e-9, "threads": 1}}
+    full = pph.Simulation.from_config(cfg).run(quiet=True)
+    s = full.stability
+    assert s["stable"] and s["steps"] > 2000
+    half = s["steps"] // 2
+    resumed, steps = _interrupted_then_resumed(cfg, half, tmp_path / "o")
+    assert steps[0][0] > half / 2                # went on from the checkpoint, not from 0
+    r = resumed.stability
+    for key in ("growth_rate", "steps", "simulated_time", "deviation_start", "deviation_end",
+                "stopped"):
+        assert r[key] == s[key], key
+    assert resumed.permeability == full.permeability
+    np.testing.assert_array_equal(resumed.v_fluid, full.v_fluid)
+
+
+def test_a_killed_march_past_an_unstable_state_resumes_where_it_was(tmp_path):
+    """Killed in the march past an unstable steady state (square array at 16 across, Re 40,
+    the cell Reynolds number limit raised), the resumed run goes on in that march and fails
+    as the uninterrupted one: the same superficial velocity at every chunk both reach."""
+    import numpy as np
+    import porosph as pph
+    cfg = {"dimension": 2,
+           "geometry": {"type": "cylinders", "arrangement": "square", "cell_size": 1e-3,
+                        "solid_fraction": 0.2},
+           "resolution": 16, "fluid": {"body_force": [1.0, 0.0], "reynolds": 40.0},
+           "run": {"mode": "eulerian", "solver": "steady", "tolerance": 1e-6,
+                   "stability_periods": 30, "unsteady_periods": 40, "threads": 1,
+                   "eulerian_cell_reynolds": 100.0, "checkpoint_seconds": 1e-9}}
+    pm, seen = pph.get_manager(), _Steps()
+    pm.register(seen, name="steps")
+    try:
+        full = pph.Simulation.from_config(cfg).run(quiet=True).stability
+    finally:
+        pm.pm.unregister(seen)
+    assert full["stable"] is False and "unstable at step" in full["march_failed"]
+    failed_at = int(full["march_failed"].split("unstable at step ")[1].split()[0])
+    assert failed_at > full["steps"] + 1000
+    at = (full["steps"] + failed_at) // 2                  # in the march past the test
+    resumed, steps = _interrupted_then_resumed(cfg, at, tmp_path / "o")
+    assert steps[0][0] > full["steps"]
+    r = resumed.stability
+    assert r["stable"] is False and r["march_failed"]
+    assert r["growth_rate"] == full["growth_rate"] and r["steps"] == full["steps"]
+    # the same march: the instability check runs once a wall second, so where the failure
+    # is caught varies; the states before it are the same to the last bit
+    before = dict(seen.steps)
+    common = [(k, U) for k, U in steps if k in before and np.isfinite(U)]
+    assert len(common) >= 3
+    assert all(U == before[k] for k, U in common)
