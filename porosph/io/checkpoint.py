@@ -34,12 +34,17 @@ def save_checkpoint(path, S, t, step, history, config):
 def load_checkpoint(path, S, config):
     """Fill the state S from the checkpoint; returns (t, step, history)."""
     with np.load(path, allow_pickle=False) as z:
-        if str(z["config"]) != physics_key(config):
-            raise ConfigError(f"{path}: checkpoint was written for a different config; "
-                              "remove it or run without --resume")
-        for name in ("x", "v", "rho", "a", "drho"):
-            getattr(S, name)[:] = z[name]
+        _fill_state(z, path, S, config)
         return float(z["t"]), int(z["step"]), json.loads(str(z["history"]))
+
+
+def _fill_state(z, path, S, config):
+    """The fluid state from an open checkpoint, refused for another case's."""
+    if str(z["config"]) != physics_key(config):
+        raise ConfigError(f"{path}: checkpoint was written for a different config; "
+                          "remove it or run without --resume")
+    for name in ("x", "v", "rho", "a", "drho"):
+        getattr(S, name)[:] = z[name]
 
 
 def save_stability_checkpoint(path, S, loop, probe, phase, t_test, v_steady, rho_steady,
@@ -61,11 +66,7 @@ def save_stability_checkpoint(path, S, loop, probe, phase, t_test, v_steady, rho
 def load_stability_checkpoint(path, S, config) -> dict:
     """Fill the state S from a stability checkpoint; returns the rest of what it holds."""
     with np.load(path, allow_pickle=False) as z:
-        if str(z["config"]) != physics_key(config):
-            raise ConfigError(f"{path}: checkpoint was written for a different config; "
-                              "remove it or run without --resume")
-        for name in ("x", "v", "rho", "a", "drho"):
-            getattr(S, name)[:] = z[name]
+        _fill_state(z, path, S, config)
         return {"t": float(z["t"]), "step": int(z["step"]),
                 "chunk_index": int(z["chunk_index"]),
                 "history": json.loads(str(z["history"])), "probe": json.loads(str(z["probe"])),
