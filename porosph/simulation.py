@@ -31,6 +31,9 @@ from porosph.solvers import callbacks as cb
 from porosph.solvers.callbacks import SimulationUnstable
 from porosph.solvers.march import Loop, march
 
+# the stability test's marches' checkpoint in the output folder (_test_stability)
+STABILITY_CHECKPOINT = "stability_checkpoint.npz"
+
 __all__ = ["FIXED_MODES", "Result", "Simulation", "SimulationUnstable"]
 
 
@@ -304,8 +307,9 @@ class Simulation:
         self.pm.hook.porosph_run_end(simulation=self, result=res)
         if out is not None:
             self.write_outputs(res, out)
-            if ckpt.exists():
-                ckpt.unlink()
+            # the checkpoints go once the outputs are written (a kill before keeps them)
+            ckpt.unlink(missing_ok=True)
+            (out / STABILITY_CHECKPOINT).unlink(missing_ok=True)
         self.state = eng.S
         return res
 
@@ -339,8 +343,8 @@ class Simulation:
         becomes that march. Returns the test's record (with the unsteady flow's averages under
         "unsteady" where the flow did not settle). With an output folder the march writes
         ``stability_checkpoint.npz`` every run.checkpoint_seconds; ``resume`` continues it
-        from there (the steady state it tests is the checkpoint's), and the file goes once the
-        test has ended."""
+        from there (the steady state it tests is the checkpoint's); _run removes it with the
+        march's checkpoint once the outputs are written."""
         from porosph.io.checkpoint import load_stability_checkpoint, save_stability_checkpoint
         from porosph.analysis.regimes import unsteady_summary
         from porosph.solvers import stability as stab
@@ -371,7 +375,7 @@ class Simulation:
                               "square cylinder array at 50 across turns unstable at Re 50, "
                               "where at 100 and 150 across it is stable, docs/validation/"
                               "regimes_onset.md); refine the resolution"}
-        ck = out / "stability_checkpoint.npz" if out is not None else None
+        ck = out / STABILITY_CHECKPOINT if out is not None else None
         saved = load_stability_checkpoint(ck, eng.S, self.config) \
             if resume and ck is not None and ck.exists() else None
         sub = Loop(eng, plan)
@@ -405,10 +409,6 @@ class Simulation:
             calls.append(cb.Checkpoint(rcfg["checkpoint_seconds"], lambda lp: (
                 save_stability_checkpoint(ck, eng.S, lp, probe, phase["phase"],
                                           phase["t_test"], vs, rs, self.config))))
-
-        def drop_checkpoint():
-            if ck is not None and ck.exists():
-                ck.unlink()
         log(f"porosph: stability test: the steady state perturbed (eps {stab.EPS:g}) and "
             f"marched for at most {rcfg['stability_periods']:g} advective times "
             f"({rcfg['stability_periods'] * t_adv:.4g} s, dt = {plan.dt:.3g} s)")
@@ -417,7 +417,6 @@ class Simulation:
             if phase["phase"] == "test":
                 march(sub, advance, calls, rcfg["max_steps"], end_time=T, max_time=T)
         except SimulationUnstable as e:
-            drop_checkpoint()
             err = SimulationUnstable(f"the stability test's march from the perturbed steady "
                                      f"state (k {k_steady:.6g} m^2, Re {re_steady:.3g}, cell "
                                      f"Reynolds number {cell_re:.3g}): {e}")
@@ -450,7 +449,6 @@ class Simulation:
                 "drifted": bool(stable and probe.deviation[-1] > probe.deviation[0])}
         sd = "n/a" if sigma is None else f"{sigma * t_adv:+.3g}"
         if stable:
-            drop_checkpoint()
             eng.S.v[:] = vs
             eng.S.rho[:] = rs
             eng.interact()
@@ -475,7 +473,6 @@ class Simulation:
         except SimulationUnstable as e:
             # the steady state stands, restored and flagged: one point of a regime map
             # whose unsteady flow this resolution cannot march does not end the map
-            drop_checkpoint()
             vmax = float(np.sqrt((eng.S.v ** 2).sum(axis=1)).max()) if np.isfinite(
                 eng.S.v).all() else float("nan")
             eng.S.v[:] = vs
@@ -490,7 +487,6 @@ class Simulation:
             log(f"porosph: stability test: the march past the unstable steady state failed: "
                 f"{e}")
             return info
-        drop_checkpoint()
         loop.history, loop.step, loop.t = sub.history, sub.step, sub.t
         loop.converged = sub.converged
         loop.stepping_s += sub.stepping_s

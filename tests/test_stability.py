@@ -271,7 +271,7 @@ def _interrupted_then_resumed(cfg, at, out):
         resumed = pph.Simulation.from_config(cfg).run(out_dir=out, resume=True, quiet=True)
     finally:
         pm.pm.unregister(seen)
-    assert not (out / "stability_checkpoint.npz").exists()     # gone once the test ended
+    assert not (out / "stability_checkpoint.npz").exists()     # gone with the outputs written
     return resumed, seen.steps
 
 
