@@ -172,6 +172,184 @@ def _condensation(m, bu, bp, Lx, Ly, hmax):
     return T, keep.size
 
 
+class PeriodicCell:
+    """The Taylor-Hood (P2-P1) discretisation of the periodic cell [0, Lx] x [0, Ly] with
+    cylinders of the given radius at ``centres`` (their periodic images included): no slip on
+    the cylinders, u and p periodic on the cell faces, the pressure gauge at one node. Unknowns
+    are the condensed (free) DOFs x = [u; p]; the steady equations are
+
+        R(x) = K x + N(x) - b = 0,   K = [[A, -B^T], [-B, 0]],   N(x) = [C(u) u; 0],
+
+    A the viscous form mu grad u : grad v, B the divergence form, C(w) u the convection form
+    rho ((w . grad) u) . v, b the load rho f . v; the time-dependent ones M dx/dt = -R(x) with
+    M = [[rho u . v, 0], [0, 0]] (the pressure a Lagrange multiplier)."""
+
+    def __init__(self, Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, mesh_size=None):
+        import scipy.sparse as sp
+        from skfem import (Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector,
+                           MeshTri, asm, bmat)
+        from skfem.helpers import ddot, div, dot, grad
+        self.Lx, self.Ly, self.mu, self.rho = float(Lx), float(Ly), float(mu), float(rho)
+        self.hmax = mesh_size or min(Lx, Ly) / 30
+        p, t = _mesh(Lx, Ly, centres, radius, self.hmax, self.hmax / 3)
+        m = MeshTri(np.ascontiguousarray(p), np.ascontiguousarray(t))
+        self.bu = Basis(m, ElementVector(ElementTriP2()), intorder=4)
+        self.bp = Basis(m, ElementTriP1(), intorder=4)
+        nu_, np_ = self.bu.N, self.bp.N
+
+        @BilinearForm
+        def visc(u, v, w):
+            return mu * ddot(grad(u), grad(v))
+
+        @BilinearForm
+        def divf(u, q, w):
+            return div(u) * q
+
+        @BilinearForm
+        def mass(u, v, w):
+            return rho * dot(u, v)
+
+        B = asm(divf, self.bu, self.bp)
+        K = bmat([[asm(visc, self.bu), -B.T], [-B, None]], "csr")
+        self.T, self.n_dofs = _condensation(m, self.bu, self.bp, Lx, Ly, self.hmax)
+        self.Kr = (self.T.T @ K @ self.T).tocsc()
+        M = bmat([[asm(mass, self.bu), None], [None, sp.csr_matrix((np_, np_))]], "csr")
+        self.Mr = (self.T.T @ M @ self.T).tocsc()
+        self._zero_p = sp.csr_matrix((np_, np_))
+
+        @BilinearForm
+        def convection(u, v, w):
+            # rho ((w . grad) u) . v: the advecting field w given
+            gu = grad(u)
+            c0 = gu[0, 0] * w["w"][0] + gu[0, 1] * w["w"][1]
+            c1 = gu[1, 0] * w["w"][0] + gu[1, 1] * w["w"][1]
+            return rho * (c0 * v[0] + c1 * v[1])
+
+        @BilinearForm
+        def reaction(u, v, w):
+            # rho ((u . grad) w) . v: the advected field w given (Newton's second term)
+            g = grad(w["w"])
+            return rho * ((g[0, 0] * u[0] + g[0, 1] * u[1]) * v[0]
+                          + (g[1, 0] * u[0] + g[1, 1] * u[1]) * v[1])
+
+        self._convection, self._reaction = convection, reaction
+        self.nu_full = nu_
+
+    def _reduced(self, form, x):
+        """T^T [[form(u(x)), 0], [0, 0]] T for a convection-type form."""
+        from skfem import asm, bmat
+        u = (self.T @ x)[:self.nu_full]
+        C = asm(form, self.bu, w=self.bu.interpolate(u))
+        return self.T.T @ bmat([[C, None], [None, self._zero_p]], "csr") @ self.T
+
+    def load(self, force):
+        """b: the load of the body force (m/s^2) on the free DOFs."""
+        from skfem import LinearForm, asm
+        f = np.asarray(force, float)
+        rho = self.rho
+
+        @LinearForm
+        def load(v, w):
+            return rho * (f[0] * v[0] + f[1] * v[1])
+
+        return self.T.T @ np.concatenate([asm(load, self.bu), np.zeros(self.bp.N)])
+
+    def stokes(self, force):
+        from scipy.sparse.linalg import spsolve
+        return spsolve(self.Kr, self.load(force))
+
+    def residual(self, x, b):
+        return self.Kr @ x + self._reduced(self._convection, x) @ x - b
+
+    def jacobian(self, x):
+        """dR/dx at x: K + C(u) + the reaction term rho ((. . grad) u)."""
+        return (self.Kr + self._reduced(self._convection, x)
+                + self._reduced(self._reaction, x)).tocsc()
+
+    def picard(self, force, x=None, tol=1e-10, max_iter=50):
+        """Steady Navier-Stokes by Picard iteration on rho (w . grad) u, w the previous
+        iterate; RuntimeError where it does not converge."""
+        from scipy.sparse.linalg import spsolve
+        b = self.load(force)
+        x = self.stokes(force) if x is None else x
+        for _ in range(max_iter):
+            xn = spsolve((self.Kr + self._reduced(self._convection, x)).tocsc(), b)
+            change = _velocity_change(self, xn, x)
+            x = xn
+            if change < tol:
+                return x
+        raise RuntimeError(f"Navier-Stokes Picard iteration did not converge "
+                           f"(change {change:.2e} after {max_iter} iterations)")
+
+    def newton(self, force, x=None, tol=1e-10, max_iter=30):
+        """Steady Navier-Stokes by Newton's method from x (Stokes flow if None): quadratic
+        convergence near the solution, so a continuation in the force (each solve from the
+        last one's state) follows the steady branch past where Picard's iteration stops
+        converging, stable or not. Returns (x, iterations); RuntimeError where the update
+        does not fall below ``tol`` (relative, velocity) in ``max_iter`` iterations."""
+        from scipy.sparse.linalg import spsolve
+        b = self.load(force)
+        x = self.stokes(force) if x is None else np.array(x, float)
+        for it in range(1, max_iter + 1):
+            dx = spsolve(self.jacobian(x), -self.residual(x, b))
+            x = x + dx
+            if _velocity_change(self, x, x - dx) < tol:
+                return x, it
+        raise RuntimeError(f"Navier-Stokes Newton iteration did not converge in {max_iter} "
+                           f"iterations (force {np.linalg.norm(force):.3g} m/s^2)")
+
+    def superficial_velocity(self, x, direction):
+        """U = (1 / |cell|) int u . e over the pore space, e the unit ``direction``."""
+        from skfem import Functional
+        e = np.asarray(direction, float) / np.linalg.norm(direction)
+
+        @Functional
+        def along(w):
+            return w["u"][0] * e[0] + w["u"][1] * e[1]
+
+        u = (self.T @ x)[:self.nu_full]
+        return float(along.assemble(self.bu, u=self.bu.interpolate(u))) / (self.Lx * self.Ly)
+
+    def eigenvalues(self, x, shifts, k=6, tol=1e-7, maxiter=2000):
+        """The eigenvalues lambda of the steady state x's linearisation, M dx'/dt = -J x'
+        (a perturbation grows as exp(lambda t): unstable where Re lambda > 0), the k nearest
+        each shift s (1/s; complex for oscillatory modes), by shift-and-invert Arnoldi
+        (scipy's ARPACK) on (-J - s M)^-1 M, whose eigenvalues are 1 / (lambda - s): the
+        pressure's infinite eigenvalues map to 0 and are not found (Cliffe, Spence & Tavener
+        2000, Acta Numerica 9, 39, sec. 4.3). Returns one array, largest real part first,
+        duplicates (within 1e-6 relative) merged; a shift whose Arnoldi iteration does
+        not converge in ``maxiter`` restarts adds the eigenvalues that did."""
+        from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, splu
+        A = -self.jacobian(x)
+        found = []
+        for s in shifts:
+            dtype = float if np.imag(s) == 0 else complex
+            s = s.real if dtype is float else s
+            M = self.Mr.astype(dtype)
+            lu = splu((A.astype(dtype) - s * M).tocsc(), permc_spec="COLAMD")
+            op = LinearOperator(A.shape, matvec=lambda v, lu=lu, M=M: lu.solve(M @ v),
+                                dtype=dtype)
+            try:
+                mu_ = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=tol,
+                           maxiter=maxiter)
+            except ArpackNoConvergence as e:      # those that converged
+                mu_ = np.asarray(e.eigenvalues)
+            found.extend(s + 1.0 / mu_[np.abs(mu_) > 0])
+        lam = np.array(found, complex)
+        lam = lam[np.argsort(-lam.real)]
+        keep = []
+        for z in lam:
+            if all(abs(z - w) > 1e-6 * max(abs(z), 1e-30) for w in keep):
+                keep.append(z)
+        return np.array(keep)
+
+
+def _velocity_change(cell, x_new, x_old):
+    du = (cell.T @ (x_new - x_old))[:cell.nu_full]
+    u = (cell.T @ x_new)[:cell.nu_full]
+    return float(np.linalg.norm(du) / np.linalg.norm(u))
+
+
 def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
                mesh_size=None, inertia: bool = False, tol: float = 1e-10,
                max_iter: int = 50) -> FEMSolution:
@@ -179,70 +357,13 @@ def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
     radius at ``centres`` (their periodic images included). ``inertia=True`` solves the
     steady Navier-Stokes equations instead (Picard iteration on rho (w . grad) u, w the
     previous iterate), for cases outside the creeping regime."""
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import spsolve
-    from skfem import (Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector,
-                       LinearForm, MeshTri, asm, bmat)
-    from skfem.helpers import ddot, div, grad
-    hmax = mesh_size or min(Lx, Ly) / 30
-    p, t = _mesh(Lx, Ly, centres, radius, hmax, hmax / 3)
-    m = MeshTri(np.ascontiguousarray(p), np.ascontiguousarray(t))
-    eu = ElementVector(ElementTriP2())
-    bu = Basis(m, eu, intorder=4)
-    bp = Basis(m, ElementTriP1(), intorder=4)
+    cell = PeriodicCell(Lx, Ly, centres, radius, mu, rho, mesh_size)
+    x = cell.picard(force, tol=tol, max_iter=max_iter) if inertia else cell.stokes(force)
     f = np.asarray(force, float)
-
-    @BilinearForm
-    def visc(u, v, w):
-        return mu * ddot(grad(u), grad(v))
-
-    @BilinearForm
-    def divf(u, q, w):
-        return div(u) * q
-
-    @LinearForm
-    def load(v, w):
-        return rho * (f[0] * v[0] + f[1] * v[1])
-
-    A = asm(visc, bu)
-    B = asm(divf, bu, bp)
-    b = np.concatenate([asm(load, bu), np.zeros(bp.N)])
-    K = bmat([[A, -B.T], [-B, None]], "csr")
-    T, n_dofs = _condensation(m, bu, bp, Lx, Ly, hmax)
-
-    @BilinearForm
-    def convection(u, v, w):
-        gu = grad(u)
-        c0 = gu[0, 0] * w["w"][0] + gu[0, 1] * w["w"][1]
-        c1 = gu[1, 0] * w["w"][0] + gu[1, 1] * w["w"][1]
-        return rho * (c0 * v[0] + c1 * v[1])
-
-    Kr = (T.T @ K @ T).tocsc()
-    br = T.T @ b
-    x = T @ spsolve(Kr, br)
-    if inertia:
-        for _ in range(max_iter):
-            C = asm(convection, bu, w=bu.interpolate(x[:bu.N]))
-            Cfull = bmat([[C, None], [None, sp.csr_matrix((bp.N, bp.N))]], "csr")
-            xn = T @ spsolve((Kr + T.T @ Cfull @ T).tocsc(), br)
-            change = np.linalg.norm(xn[:bu.N] - x[:bu.N]) / np.linalg.norm(xn[:bu.N])
-            x = xn
-            if change < tol:
-                break
-        else:
-            raise RuntimeError(f"Navier-Stokes Picard iteration did not converge "
-                               f"(change {change:.2e} after {max_iter} iterations)")
-    u = x[:bu.N]
-
-    from skfem import Functional
-
-    @Functional
-    def along(w):
-        return (w["u"][0] * f[0] + w["u"][1] * f[1]) / np.linalg.norm(f)
-
-    U = along.assemble(bu, u=bu.interpolate(u)) / (Lx * Ly)
+    U = cell.superficial_velocity(x, f)
     k = mu * U / (rho * np.linalg.norm(f))
-    return FEMSolution(k, U, n_dofs, hmax, bu, u, (Lx, Ly))
+    return FEMSolution(k, U, cell.n_dofs, cell.hmax, cell.bu, (cell.T @ x)[:cell.nu_full],
+                       (Lx, Ly))
 
 
 def fem_reference(geometry, mu, rho, force, mesh_size=None, inertia=False):
