@@ -48,6 +48,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "benchmarks" / "results" / "regimes_onset.json"
 DOC = ROOT / "docs" / "validation" / "regimes_onset.md"
 CELL_RE_CAP = 30.0
+HISTORY_RECORDS = 3000
 
 
 def point_config(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
@@ -92,10 +93,12 @@ def point(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
                stability=s, unsteady=r.unsteady, converged=bool(r.converged),
                steps=int(r.steps), wall_s=time.perf_counter() - t0,
                resolved=bool(r.reynolds <= limit))
-    if r.unsteady is not None:                  # the unsteady march, one record in four
-        h = r.history
-        row["history"] = {"t": [x["time"] for x in h[::4]], "U": [x["U"] for x in h[::4]],
-                          "U_transverse": [x.get("U_transverse") for x in h[::4]]}
+    if s.get("tested") and not s.get("stable") and not s.get("march_failed") and r.history:
+        # the march past an unstable state (the test's records, then the march on), at most
+        # HISTORY_RECORDS of them: the figure of the report and a later reanalysis
+        h = r.history[::max(1, -(-len(r.history) // HISTORY_RECORDS))]
+        row["history"] = {"t": [x["time"] for x in h], "U": [x["U"] for x in h],
+                          "U_vector": [x.get("U_vector") for x in h]}
     return row
 
 
@@ -103,7 +106,13 @@ def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2):
     from porosph.io import atomic_write_text
     data = json.loads(DATA.read_text()) if DATA.exists() else {"rows": []}
     data["rows"] = [r for r in data["rows"] if "stability" in r or "failed" in r]
-    done = {(r["array"], r["resolution"], r["target_reynolds"]) for r in data["rows"]}
+    # a point is done unless it is unstable and was marched past for fewer advective times
+    # than asked now: then it is measured again and replaces its row
+    def done(r):
+        s = r.get("stability") or {}
+        return s.get("stable") is not False or r.get("unsteady_periods", 0) >= unsteady_periods
+    key = lambda r: (r["array"], r["resolution"], r["target_reynolds"])
+    done = {key(r) for r in data["rows"] if done(r)}
     print(f"{'array':<14s} {'N':>4s} {'Re':>7s} {'cell Re':>7s} {'sigma d/U':>10s} "
           f"{'St':>7s} {'k_app/k_steady':>14s} {'s':>6s}", flush=True)
     for name in arrays:
@@ -112,7 +121,7 @@ def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2):
             if (name, n, re) in done:
                 continue
             row = point(arr, frac, n, re, periods, unsteady_periods, threads)
-            data["rows"].append(row)
+            data["rows"] = [r for r in data["rows"] if key(r) != key(row)] + [row]
             data["rows"].sort(key=lambda r: (r["array"], r["resolution"], r["target_reynolds"]))
             atomic_write_text(DATA, json.dumps(data, indent=1) + "\n")
             if "failed" in row:
@@ -201,6 +210,77 @@ def _across_resolutions(groups):
                            "refines; the coarser one's is the discretisation's (the finer "
                            "one's flow is stable there).")
     return out
+
+
+def _fem_onset(groups):
+    """The FEM's linear stability analysis (benchmarks/fem_onset.py) beside porosph's
+    brackets: the markdown lines."""
+    path = ROOT / "benchmarks" / "results" / "fem_onset.json"
+    if not path.exists():
+        return []
+    fem = json.loads(path.read_text())["rows"]
+    out = ["", "## Against the FEM's linear stability analysis", "",
+           "benchmarks/fem_onset.py: the steady Navier-Stokes flow of the same cell by "
+           "Taylor-Hood FEM (Newton's method, continued in the force), and the eigenvalues of "
+           "its linearisation by shift-and-invert Arnoldi; the onset Re_c is where the "
+           "largest growth rate crosses zero, St_c = f d / U the frequency of the mode that "
+           "crosses there. porosph: the bracket of its stability tests at each resolution "
+           "(the last stable and the first unstable Re) and the interpolated zero.", "",
+           "| array | FEM mesh | unknowns | FEM Re_c | FEM St_c | FEM wall s | porosph "
+           "(N across: stable / unstable Re, interpolated onset) |",
+           "|---|---|---|---|---|---|---|"]
+    for f in sorted(fem, key=lambda r: (r["array"], r["mesh_div"])):
+        o = f.get("onset")
+        ours = []
+        for (a, n), sub in sorted(groups.items()):
+            if a != f["array"]:
+                continue
+            rc, lo, hi = critical(sub)
+            if lo is not None:
+                ours.append(f"{n}: {lo['reynolds']:.3g} / {hi['reynolds']:.3g}"
+                            + (f", {rc:.3g}" if rc else ""))
+        top = max(p["reynolds"] for p in f["points"]) if f["points"] else float("nan")
+        out.append(f"| {f['array']} | {f['mesh']} | {f['n_dofs']:,} | "
+                   + (f"{o['reynolds']:.4g} | {o['strouhal']:.3g}" if o else
+                      f"stable up to {top:.3g} | -")
+                   + f" | {f.get('wall_s', float('nan')):.0f} | {'; '.join(ours) or '-'} |")
+    return out + [""]
+
+
+def _figure(rows):
+    """docs/validation/regimes_onset.png: the march past each unstable state whose history
+    was kept: U / U(steady state) and the transverse superficial velocity / U(steady state)
+    against t U / d from the perturbation on; the markdown lines that show it."""
+    if not rows:
+        return []
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(2, 1, figsize=(7.5, 5.5), sharex=True)
+    for r in sorted(rows, key=lambda r: (r["array"], r["resolution"], r["reynolds"])):
+        h, s = r["history"], r["stability"]
+        t = np.asarray(h["t"]) / s["advective_time"]
+        U0 = float(h["U"][0])
+        V = np.array([v[1] if v else np.nan for v in h["U_vector"]], float)
+        lab = f"{r['array']}, {r['resolution']} across, Re {r['reynolds']:.3g}"
+        ax[0].plot(t, np.asarray(h["U"]) / U0, lw=0.8, label=lab)
+        ax[1].plot(t, V / U0, lw=0.8, label=lab)
+        t_test = s["simulated_time"] / s["advective_time"]
+        for a in ax:
+            a.axvline(t_test, color="0.6", lw=0.6, ls=":")
+    ax[0].set_ylabel("U / U(steady state)")
+    ax[1].set_ylabel("V / U(steady state)")
+    ax[1].set_xlabel("t U / d (from the perturbed steady state; dotted: the test's end)")
+    ax[0].legend(fontsize=7)
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(DOC.with_suffix(".png"), dpi=130)
+    plt.close(fig)
+    return ["", "## The march past the unstable steady states", "",
+            "U: the superficial velocity along the force, V across it (the shedding mode's "
+            "lift-like part), both over the steady state's U.", "",
+            f"![the march past unstable steady states]({DOC.with_suffix('.png').name})", ""]
 
 
 def report():
@@ -315,6 +395,8 @@ def report():
                      f"failed at Re {fem_fail[0]:.3g}")
         md.append(line + ".")
     md += _across_resolutions(groups)
+    md += _fem_onset(groups)
+    md += _figure([r for r in rows if r.get("history")])
     atomic_write_text(DOC, "\n".join(md) + "\n")
     print(f"wrote {DOC}")
 

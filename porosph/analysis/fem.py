@@ -310,7 +310,7 @@ class PeriodicCell:
         u = (self.T @ x)[:self.nu_full]
         return float(along.assemble(self.bu, u=self.bu.interpolate(u))) / (self.Lx * self.Ly)
 
-    def eigenvalues(self, x, shifts, k=6, tol=1e-7, maxiter=2000):
+    def eigenvalues(self, x, shifts, k=6, tol=1e-7, maxiter=100):
         """The eigenvalues lambda of the steady state x's linearisation, M dx'/dt = -J x'
         (a perturbation grows as exp(lambda t): unstable where Re lambda > 0), the k nearest
         each shift s (1/s; complex for oscillatory modes), by shift-and-invert Arnoldi
@@ -331,7 +331,7 @@ class PeriodicCell:
                                 dtype=dtype)
             try:
                 mu_ = eigs(op, k=k, which="LM", return_eigenvectors=False, tol=tol,
-                           maxiter=maxiter)
+                           maxiter=maxiter, ncv=max(4 * k, 20))
             except ArpackNoConvergence as e:      # those that converged
                 mu_ = np.asarray(e.eigenvalues)
             found.extend(s + 1.0 / mu_[np.abs(mu_) > 0])
