@@ -61,6 +61,30 @@ def test_unsteady_summary_takes_the_shedding_frequency_from_the_transverse_veloc
     assert unsteady_summary(flat, length) is None
 
 
+def test_a_saturated_shedding_mode_that_barely_moves_U_is_unsteady():
+    """Just past a Hopf onset the transverse velocity oscillates at f with a small saturated
+    amplitude while U moves at second order (below UNSTEADY_FLUCTUATION of itself): the
+    march is periodic, detected from the transverse part, at f. The same mode still growing
+    (amplitude e-folding every 5 periods) is not yet unsteady, nor is the drift of a steady
+    march."""
+    f, length = 0.7, 1e-3
+    u = unsteady_summary(_history(f, lift=0.01, axis_ratio=1e-4), length,
+                         direction=[1.0, 0.0])
+    assert u is not None and u["kind"] == "periodic"
+    assert u["detected_from"] == "superficial velocity across the force"
+    assert u["fluctuation"] < 1e-3 and u["transverse_fluctuation"] == pytest.approx(
+        0.01 / math.sqrt(2), rel=0.05)
+    assert u["frequency"] == pytest.approx(f, abs=0.03)
+    assert u["transverse_amplitude_growth"] == pytest.approx(1.0, abs=0.05)
+    growing = _history(f, lift=0.01, axis_ratio=1e-4)
+    for r in growing:
+        r["U_vector"][1] *= 1e-3 * math.exp(f * r["time"] / 5.0)
+    assert unsteady_summary(growing, length, direction=[1.0, 0.0]) is None
+    drift = [{"time": float(t), "U": 0.2, "U_vector": [0.2, 1e-3 * t]}
+             for t in np.linspace(0, 9, 99)]
+    assert unsteady_summary(drift, length, direction=[1.0, 0.0]) is None
+
+
 def test_dominant_frequency_of_a_tone():
     t = np.linspace(0.0, 10.0, 2001)
     f, rms = dominant_frequency(t, 3.0 + 0.5 * np.sin(2 * np.pi * 1.7 * t))

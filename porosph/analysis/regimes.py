@@ -54,6 +54,9 @@ UNSTEADY_FLUCTUATION = 1e-3
 # a dominant spectral peak with at least this share of the fluctuation's power: periodic;
 # below it: chaotic
 PERIODIC_SHARE = 0.5
+# an oscillation across the force has saturated where its rms in the last quarter of the
+# march lies within this factor of that in the quarter before
+SATURATED_GROWTH = 1.25
 
 
 class RegimeError(ValueError):
@@ -112,16 +115,31 @@ def unsteady_signature(times, velocity) -> dict | None:
 def dominant_frequency(times, values):
     """The largest periodogram peak (Hz) of the last half of a series (its linear trend
     removed, Hann window, uniform resampling), and the series' rms about that trend."""
+    f, rms, _, _ = _tone(times, values)
+    return f, rms
+
+
+def _tone(times, values):
+    """:func:`dominant_frequency` of the last half of a series, with the share of the
+    fluctuation's power in its peak (three bins) and the ratio of the rms about the trend in
+    the last quarter of the series to that in the quarter before (an oscillation still
+    growing or decaying: far from 1): (f, rms, share, growth), (None, 0, 0, nan) from too few
+    records."""
     t, u = np.asarray(times, float), np.asarray(values, float)
-    keep = t >= t[0] + 0.5 * (t[-1] - t[0])
+    keep = t >= t[0] + 0.5 * (t[-1] - t[0]) if t.size else t.astype(bool)
     t, u = t[keep], u[keep]
     if t.size < 8 or t[-1] <= t[0]:
-        return None, 0.0
+        return None, 0.0, 0.0, float("nan")
     tu = np.linspace(t[0], t[-1], t.size)
     r = np.interp(tu, t, u)
     r = r - np.polyval(np.polyfit(tu - tu[0], r, 1), tu - tu[0])
     freq, power = _periodogram(r, float(tu[1] - tu[0]))
-    return float(freq[int(np.argmax(power))]), float(np.sqrt(np.mean(r * r)))
+    i = int(np.argmax(power))
+    share = float(power[max(i - 1, 0):i + 2].sum() / power.sum()) if power.sum() > 0 else 0.0
+    h = r.size // 2
+    a, b = float(np.sqrt(np.mean(r[:h] ** 2))), float(np.sqrt(np.mean(r[h:] ** 2)))
+    return float(freq[i]), float(np.sqrt(np.mean(r * r))), share, \
+        (b / a if a > 0 else float("inf"))
 
 
 def _periodogram(r, dt):
@@ -133,38 +151,54 @@ def _periodogram(r, dt):
 
 
 def unsteady_summary(history, length, direction=None):
-    """Time averages of an unsteady march's last half (:func:`unsteady_signature` on U, the
-    superficial velocity along the force), or None where the last half is steady or still
-    settling. Where the records carry the superficial velocity vector (``U_vector``) and the
-    force's unit ``direction`` is given: its mean, and the dominant frequency of its part
-    across the force where that fluctuates more than U does (a shedding mode's lift-like
-    part oscillates at the fundamental, U, even in it, at twice that); the Strouhal number
-    is f l / |<U>|."""
+    """Time averages of an unsteady march's last half, or None where the last half is steady
+    or still settling. The march is unsteady where U, the superficial velocity along the
+    force, fluctuates (:func:`unsteady_signature`), or, where the records carry the
+    superficial velocity vector (``U_vector``) and the force's unit ``direction`` is given,
+    where its part across the force oscillates by more than ``UNSTEADY_FLUCTUATION`` of |<U>|
+    with an amplitude that has saturated (its rms in the last quarter within
+    ``SATURATED_GROWTH`` of that in the quarter before): a shedding mode just past its onset
+    moves U at second order only, at twice its frequency, and mostly across the force. Then
+    the mean vector, and the dominant frequency of the transverse part where that fluctuates
+    more than U does; the Strouhal number is f l / |<U>|."""
     t = np.array([r["time"] for r in history], float)
     U = np.array([r["U"] for r in history], float)
     sig = unsteady_signature(t, U)
-    if sig is None:
-        return None
-    out = dict(sig)
-    out["frequency_from"] = "U"
-    last = t >= t[0] + 0.5 * (t[-1] - t[0])
-    out["averaged_over_s"] = float(t[-1] - t[last][0])
     vec = [r.get("U_vector") for r in history]
-    if direction is not None and vec and all(v is not None for v in vec):
+    best = None                       # the transverse component that fluctuates most
+    if direction is not None and vec and all(v is not None for v in vec) and t.size >= 16:
         V = np.array(vec, float)
         e = np.asarray(direction, float)
         e = e / np.linalg.norm(e)
         across = V - np.outer(V @ e, e)
-        best = None
         for a in range(V.shape[1]):
-            f, rms = dominant_frequency(t, across[:, a])
-            if f is not None and (best is None or rms > best[1]):
-                best = (f, rms)
-        if best is not None and best[1] > sig["fluctuation"] * abs(sig["mean_velocity"]):
+            tone = _tone(t, across[:, a])
+            if tone[0] is not None and (best is None or tone[1] > best[1]):
+                best = tone
+    last = t >= t[0] + 0.5 * (t[-1] - t[0]) if t.size else t.astype(bool)
+    if sig is None:
+        if best is None or not U[last].size:
+            return None
+        mean = float(np.mean(U[last]))
+        f, rms, share, growth = best
+        if mean == 0.0 or rms < UNSTEADY_FLUCTUATION * abs(mean) or \
+                not (1.0 / SATURATED_GROWTH <= growth <= SATURATED_GROWTH):
+            return None
+        _, u_rms, _, _ = _tone(t, U)
+        sig = {"mean_velocity": mean, "fluctuation": u_rms / abs(mean), "frequency": f,
+               "kind": "periodic" if share >= PERIODIC_SHARE else "chaotic",
+               "peak_share": share, "detected_from": "superficial velocity across the force"}
+    out = dict(sig)
+    out.setdefault("detected_from", "U")
+    out["frequency_from"] = "U"
+    out["averaged_over_s"] = float(t[-1] - t[last][0])
+    if best is not None:
+        if best[1] > sig["fluctuation"] * abs(sig["mean_velocity"]):
             out["frequency"] = best[0]
             out["frequency_from"] = "superficial velocity across the force"
             out["transverse_fluctuation"] = best[1] / abs(sig["mean_velocity"])
-        out["mean_velocity_vector"] = V[last].mean(axis=0).tolist()
+            out["transverse_amplitude_growth"] = best[3]
+        out["mean_velocity_vector"] = np.array(vec, float)[last].mean(axis=0).tolist()
     out["strouhal"] = out["frequency"] * length / abs(sig["mean_velocity"])
     return out
 
