@@ -363,6 +363,12 @@ def report():
                 f"target Re {r['target_reynolds']:g}"
             md.append(f"- {r['array']} at {r['resolution']} across, {re} (resolution limit "
                       f"{r['resolved_reynolds']:.3g}): {r['failed'][:700]}")
+    fem_onset = {}                    # the finest mesh's onset per array (fem_onset.py)
+    lin = ROOT / "benchmarks" / "results" / "fem_onset.json"
+    if lin.exists():
+        for f in sorted(json.loads(lin.read_text())["rows"], key=lambda f: f["mesh_div"]):
+            if f.get("onset"):
+                fem_onset[f["array"]] = f
     groups = {}
     for r in tested:
         groups.setdefault((r["array"], r["resolution"]), []).append(r)
@@ -390,8 +396,14 @@ def report():
             else:
                 line += (f"stable at Re {lo['reynolds']:.3g} (cell Reynolds number {cl:.3g}), "
                          f"unstable at Re {hi['reynolds']:.3g} ({ch:.3g})")
+        lin = fem_onset.get(a)
+        if lin:
+            line += (f"; the FEM's steady flow (Newton) turns unstable at Re "
+                     f"{lin['onset']['reynolds']:.4g} ({lin['mesh']}, below)")
         if fem_fail:
-            line += (f"; the FEM's Picard iteration converged up to Re {max(fem_ok):.3g} and "
+            line += (f"; its Picard iteration converged up to Re {max(fem_ok):.3g} and "
+                     f"failed at Re {fem_fail[0]:.3g}" if lin else
+                     f"; the FEM's Picard iteration converged up to Re {max(fem_ok):.3g} and "
                      f"failed at Re {fem_fail[0]:.3g}")
         md.append(line + ".")
     md += _across_resolutions(groups)

@@ -62,7 +62,8 @@ def test_stokes_spectrum_is_real_and_decaying(cell):
 
 def test_a_slow_steady_flow_is_stable(cell):
     """At Re ~ 17 the steady flow's leading eigenvalues, real and oscillatory, decay (the
-    square array turns unsteady near Re 140, docs/validation/regimes_onset.md)."""
+    square array's steady flow turns unstable at Re 116 on a mesh of cell / 30,
+    benchmarks/results/fem_onset.json)."""
     x, _ = cell.newton((2.0, 0.0))
     U = cell.superficial_velocity(x, (1.0, 0.0))
     lam = cell.eigenvalues(x, [0.0, 2j * math.pi * 0.6 * U / (2 * A)])
