@@ -5,8 +5,9 @@ two solid fractions, k_app = mu U / (rho f) from the creeping limit into the ine
 at 25, 50 and 100 particles across the cell: porosph in the eulerian mode (fixed particles with
 the advection terms, mirror walls, Wendland C2) with the steady solver (inexact Newton,
 porosph.solvers.steady), against porosph.analysis.fem (Taylor-Hood P2-P1, steady
-Navier-Stokes by Picard iteration, on a mesh of L/30 refined to L/90 at the cylinders) at the
-same body force. The force of each point is the one fluid.reynolds gives a priori
+Navier-Stokes by Picard iteration, by Newton's method continued in the force where Picard
+does not converge, on a mesh of L/30 refined to L/90 at the cylinders) at the same body
+force. The force of each point is the one fluid.reynolds gives a priori
 (porosph.plan.force_for_reynolds, independent of the resolution), so the Reynolds number in
 the table is porosph's measured one. Each point also records whether its Reynolds number is
 within the resolution limit porosph.plan.resolved_reynolds_limit (the wall layer l Re^-1/2
@@ -14,6 +15,7 @@ spans one kernel support), so that the limit is checked against the errors it pr
 
     python benchmarks/validate_regimes.py [--arrays square_0.2 ...] [--resolutions 25 50 100]
     python benchmarks/validate_regimes.py --report     # only docs/validation/regimes.md
+    python benchmarks/validate_regimes.py --fem-again  # the FEM where it found no solution
 
 Prints one line per point, writes benchmarks/results/validate_regimes_cylinders.json after
 each point (a stopped run keeps what it measured and resumes from it), and the report.
@@ -70,8 +72,9 @@ def point(arrangement, fraction, n, re, fem_cache, threads=2):
         try:
             fem = fem_reference(geo, FLUID["dynamic_viscosity"], FLUID["density"],
                                 (force, 0.0), mesh_size=MESH, inertia=re > 0.05)
-            fem_cache[key] = {"k": float(fem.permeability), "converged": True}
-        except RuntimeError as e:          # Picard found no steady solution
+            fem_cache[key] = {"k": float(fem.permeability), "converged": True,
+                              "method": fem.method}
+        except RuntimeError as e:          # neither Picard nor Newton found one
             fem_cache[key] = {"k": None, "converged": False, "message": str(e)}
         fem_cache[key]["wall_s"] = time.perf_counter() - t
     fem = fem_cache[key]
@@ -101,13 +104,48 @@ def measure(arrays, resolutions, reynolds, threads=2):
                 row = point(arr, frac, n, re, data["fem"], threads)
                 row["threads"] = threads
                 data["rows"].append(row)
-                data["fem_method"] = ("porosph.analysis.fem Taylor-Hood P2-P1, mesh L/30 "
-                                      "(L/90 at the cylinders), steady Navier-Stokes (Picard)")
+                data["fem_method"] = FEM_METHOD
                 atomic_write_text(DATA, json.dumps(data, indent=1) + "\n")
                 e = "FEM diverged" if row["error"] is None else f"{100 * row['error']:+.3f}%"
                 print(f"{name:<14s} {n:>4d} {row['reynolds']:>7.3g} {e:>13s}"
                       f" {row['iterations'] or 0:>6d} {str(row['resolved']):>8s} "
                       f"{row['wall_s']:>7.1f}", flush=True)
+
+
+FEM_METHOD = ("porosph.analysis.fem Taylor-Hood P2-P1, mesh L/30 (L/90 at the cylinders), "
+              "steady Navier-Stokes by Picard iteration, and where that does not converge by "
+              "Newton's method continued in the force (marked N)")
+
+
+def fem_again():
+    """Solve again the FEM references that found no steady solution (the rows keep
+    porosph's values): the steady Navier-Stokes solve now continues by Newton's method where
+    Picard's iteration stops converging."""
+    import porosph as pph
+    from porosph.analysis.fem import fem_reference
+    from porosph.io import atomic_write_text
+    data = json.loads(DATA.read_text())
+    for r in data["rows"]:
+        if r["fem_converged"]:
+            continue
+        arr, frac = ARRAYS[r["array"]]
+        geo = pph.Simulation.from_config(config(arr, frac, r["resolution"],
+                                                r["target_reynolds"]),
+                                         dry_run=True).scene.geometry
+        key = f"{arr}_{frac}_{r['target_reynolds']}_{float(geo.L):.9g}x{float(geo.Ly):.9g}"
+        c = data["fem"].get(key)
+        if c is None or not c["converged"]:
+            t = time.perf_counter()
+            fem = fem_reference(geo, FLUID["dynamic_viscosity"], FLUID["density"],
+                                (r["force"], 0.0), mesh_size=MESH, inertia=True)
+            c = data["fem"][key] = {"k": float(fem.permeability), "converged": True,
+                                    "method": fem.method,
+                                    "wall_s": time.perf_counter() - t}
+        r.update(k_fem=c["k"], fem_converged=True, error=float(r["k_app"] / c["k"] - 1))
+        print(f"{r['array']:<14s} {r['resolution']:>4d} Re {r['reynolds']:.3g}: FEM "
+              f"{c['method']}, k_app / k_FEM - 1 = {100 * r['error']:+.3f}%", flush=True)
+        data["fem_method"] = FEM_METHOD
+        atomic_write_text(DATA, json.dumps(data, indent=1) + "\n")
 
 
 def report():
@@ -148,8 +186,10 @@ def report():
                 if r is None:
                     cells.append("")
                     continue
-                if r["k_fem"] and f"{r['k_fem']:.4g}" not in kfs:
-                    kfs.append(f"{r['k_fem']:.4g}")
+                newton = "newton" in (data["fem"].get(_key(r, data), {}).get("method") or "")
+                kf = f"{r['k_fem']:.4g}" + (" N" if newton else "") if r["k_fem"] else None
+                if kf and kf not in kfs:
+                    kfs.append(kf)
                 e = ("no steady FEM solution" if r["error"] is None
                      else f"{100 * r['error']:+.2f}%") + f" (Re {r['reynolds']:.3g})"
                 if not r["converged"]:
@@ -172,6 +212,18 @@ def report():
         md.append(f"Within the resolution limit the largest |error| of a converged point is "
                   f"{100 * max(resolved):.2f}%"
                   + (f"; above it {100 * max(over):.2f}%." if over else "."))
+    top = max(res)
+    fine = [r for r in rows if r["resolution"] == top and r["error"] is not None]
+    if fine:
+        w = max(fine, key=lambda r: abs(r["error"]))
+        md.append(f"At {top} across the largest |error| is {100 * abs(w['error']):.2f}% "
+                  f"({w['array']}, Re {w['reynolds']:.3g}), over {len(fine)} points from "
+                  f"Re {min(r['reynolds'] for r in fine):.2g} to "
+                  f"{max(r['reynolds'] for r in fine):.3g}"
+                  + (f"; {sum(1 for r in rows if r['resolution'] == top) - len(fine)} without "
+                     "a FEM solution" if len(fine) < sum(1 for r in rows
+                                                         if r["resolution"] == top) else "")
+                  + ".")
     short = [r for r in rows if not r["converged"]]
     if short:
         md.append(f"{len(short)} of {len(rows)} points stopped at run.steady_max_iterations "
@@ -181,6 +233,17 @@ def report():
     print(f"wrote {DOC}")
 
 
+def _key(row, data):
+    """The FEM cache's key of a row: its array, target Re and the cell whose k_FEM it
+    holds."""
+    arr, frac = ARRAYS[row["array"]]
+    head = f"{arr}_{frac}_{row['target_reynolds']}_"
+    for k, v in data["fem"].items():
+        if k.startswith(head) and v.get("k") == row["k_fem"]:
+            return k
+    return ""
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arrays", nargs="+", default=list(ARRAYS), choices=list(ARRAYS))
@@ -188,8 +251,12 @@ def main(argv=None):
     ap.add_argument("--re", nargs="+", type=float, default=list(REYNOLDS))
     ap.add_argument("--threads", type=int, default=2, help="porosph's threads (default 2)")
     ap.add_argument("--report", action="store_true")
+    ap.add_argument("--fem-again", action="store_true",
+                    help="solve again the FEM references that found no steady solution")
     a = ap.parse_args(argv)
-    if not a.report:
+    if a.fem_again:
+        fem_again()
+    elif not a.report:
         measure(a.arrays, a.resolutions, a.re, a.threads)
     report()
     return 0

@@ -38,6 +38,29 @@ def test_newton_finds_picards_steady_state_in_few_iterations(cell):
     assert Un < 0.95 * cell.superficial_velocity(cell.stokes(f), f)
 
 
+def test_continuation_reaches_the_state_a_direct_newton_solve_misses(cell, monkeypatch):
+    """Where Newton from the Stokes flow fails (made to fail here: any solve started from
+    the Stokes flow at more than half the force), the continuation solves at half the force
+    first and from there reaches the same state as a direct solve, to 1e-9."""
+    f = (4.0, 0.0)
+    direct, _ = cell.newton(f)
+    real = PeriodicCell.newton
+    starts = []
+
+    def picky(self, force, x=None, tol=1e-10, max_iter=30):
+        starts.append(float(force[0]))
+        if x is None and force[0] > 1.0:
+            raise RuntimeError("no convergence (made to fail)")
+        return real(self, force, x, tol, max_iter)
+
+    monkeypatch.setattr(PeriodicCell, "newton", picky)
+    x, its = cell.continued(f)
+    assert starts == [4.0, 2.0, 1.0, 2.0, 4.0]
+    U = cell.superficial_velocity(x, (1.0, 0.0))
+    assert abs(U / cell.superficial_velocity(direct, (1.0, 0.0)) - 1) < 1e-9
+    assert its >= 3
+
+
 def test_jacobian_is_the_residuals_derivative(cell):
     """J dx against the residual's central difference: the residual is quadratic in x, so
     the central difference is exact up to round-off."""

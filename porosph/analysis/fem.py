@@ -23,6 +23,7 @@ class FEMSolution:
     basis: object
     u: np.ndarray
     cell: tuple
+    method: str = "stokes"             # stokes, picard or newton (continued in the force)
 
     def velocity_at(self, points):
         """FEM velocity at points (n, 2); NaN where a point is outside the meshed pore space
@@ -298,6 +299,21 @@ class PeriodicCell:
         raise RuntimeError(f"Navier-Stokes Newton iteration did not converge in {max_iter} "
                            f"iterations (force {np.linalg.norm(force):.3g} m/s^2)")
 
+    def continued(self, force, x=None, tol=1e-10, depth=6):
+        """Newton's steady state at ``force`` (from x, or the Stokes flow), reached by
+        continuation where a direct Newton solve does not converge: the state at half the
+        force (itself by continuation, at most ``depth`` halvings) is the start. Returns
+        (x, Newton iterations in all); RuntimeError where even the smallest step fails."""
+        try:
+            return self.newton(force, x, tol=tol)
+        except RuntimeError:
+            if depth == 0:
+                raise
+        half = tuple(0.5 * np.asarray(force, float))
+        xh, n1 = self.continued(half, x, tol=tol, depth=depth - 1)
+        xf, n2 = self.newton(force, xh, tol=tol)
+        return xf, n1 + n2
+
     def superficial_velocity(self, x, direction):
         """U = (1 / |cell|) int u . e over the pore space, e the unit ``direction``."""
         from skfem import Functional
@@ -355,15 +371,25 @@ def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
                max_iter: int = 50) -> FEMSolution:
     """Stokes flow through the periodic cell [0, Lx] x [0, Ly] with cylinders of the given
     radius at ``centres`` (their periodic images included). ``inertia=True`` solves the
-    steady Navier-Stokes equations instead (Picard iteration on rho (w . grad) u, w the
-    previous iterate), for cases outside the creeping regime."""
+    steady Navier-Stokes equations instead, for cases outside the creeping regime: Picard
+    iteration on rho (w . grad) u (w the previous iterate), and where that does not converge
+    Newton's method continued in the force (:meth:`PeriodicCell.continued`), which follows
+    the steady branch up to and past the onset of unsteady flow; ``method`` says which."""
     cell = PeriodicCell(Lx, Ly, centres, radius, mu, rho, mesh_size)
-    x = cell.picard(force, tol=tol, max_iter=max_iter) if inertia else cell.stokes(force)
+    method = "stokes"
+    if inertia:
+        try:
+            x, method = cell.picard(force, tol=tol, max_iter=max_iter), "picard"
+        except RuntimeError:
+            x, _ = cell.continued(force, tol=tol)
+            method = "newton (continued in the force)"
+    else:
+        x = cell.stokes(force)
     f = np.asarray(force, float)
     U = cell.superficial_velocity(x, f)
     k = mu * U / (rho * np.linalg.norm(f))
     return FEMSolution(k, U, cell.n_dofs, cell.hmax, cell.bu, (cell.T @ x)[:cell.nu_full],
-                       (Lx, Ly))
+                       (Lx, Ly), method)
 
 
 def fem_reference(geometry, mu, rho, force, mesh_size=None, inertia=False):
