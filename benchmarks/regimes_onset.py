@@ -25,8 +25,13 @@ Cell 1 mm, water, Wendland C2 at h = 1.5 dx, mirror walls.
     python benchmarks/regimes_onset.py [--arrays square_0.2 hexagonal_0.2] [--resolution 100]
         [--re 80 150 250] [--periods 30] [--unsteady-periods 80]
     python benchmarks/regimes_onset.py --report      # only docs/validation/regimes_onset.md
+    python benchmarks/regimes_onset.py --fem-check   # each steady state's k against the FEM
 
 Writes benchmarks/results/regimes_onset.json after each point and prints one line per point.
+--fem-check solves the steady Navier-Stokes flow of each measured point's cell at its force
+by the FEM (porosph.analysis.fem, Newton's method continued in the force, the mesh of
+validate_regimes) and writes benchmarks/results/regimes_onset_fem.json: the steady state's
+k_app against the FEM's over the whole steady branch, up to the onset and past it.
 """
 from __future__ import annotations
 
@@ -46,6 +51,7 @@ from validate_regimes import ARRAYS, FLUID, config  # noqa: E402  (the same case
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "benchmarks" / "results" / "regimes_onset.json"
+FEM_DATA = ROOT / "benchmarks" / "results" / "regimes_onset_fem.json"
 DOC = ROOT / "docs" / "validation" / "regimes_onset.md"
 CELL_RE_CAP = 30.0
 HISTORY_RECORDS = 3000
@@ -316,10 +322,16 @@ def report():
           "Reynolds number u_max h / nu is the steady state's (the eulerian mode's central "
           "advection is measured within 1% of the FEM up to 13.5, docs/choices.md). "
           f"{definition}. Cell 1 mm, water, Wendland C2 at h = 1.5 dx, mirror walls.", "",
-          "| array | N across | Re | cell Re | sigma d/U | deviation end / start | test "
+          "The steady state's k_app is checked against the FEM's steady Navier-Stokes "
+          "solution at the same force on the same cell (--fem-check, "
+          "benchmarks/results/regimes_onset_fem.json: Taylor-Hood P2-P1, mesh L/30, L/90 at "
+          "the cylinders, Newton's method continued in the force), stable or not.", "",
+          "| array | N across | Re | cell Re | steady k_app / k_FEM - 1 | sigma d/U | "
+          "deviation end / start | test "
           "(steps) | the flow past an unstable state: k_app / k_app(steady state), "
           "fluctuation, St, kind | wall s |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    femk = json.loads(FEM_DATA.read_text())["rows"] if FEM_DATA.exists() else {}
     for r in sorted(tested, key=lambda r: (r["array"], r["resolution"], r["reynolds"])):
         s, u = r["stability"], r.get("unsteady")
         re = f"{r['reynolds']:.3g}" + ("" if r["resolved"] else " (above the resolution "
@@ -341,8 +353,11 @@ def report():
             flow = ""
         grow = s["deviation_end"] / s["deviation_start"] if s.get("deviation_start") else \
             float("nan")
+        fk = femk.get(_fem_key(r))
+        ek = (f"{100 * (s['steady_permeability'] / fk['k_fem'] - 1):+.2f}%"
+              if fk and s.get("steady_permeability") else "")
         md.append(f"| {r['array']} | {r['resolution']} | {re} | "
-                  f"{s['steady_cell_reynolds']:.3g} | {_sigma(r):+.3f} | {grow:.3g} | "
+                  f"{s['steady_cell_reynolds']:.3g} | {ek} | {_sigma(r):+.3f} | {grow:.3g} | "
                   f"{verdict} | {flow} | {r['wall_s']:.0f} |")
     md.append("")
     drift = [r for r in tested if r["stability"]["stable"]
@@ -413,6 +428,46 @@ def report():
     print(f"wrote {DOC}")
 
 
+def _fem_key(r):
+    return f"{r['array']}/{r['resolution']}/{r['target_reynolds']:g}"
+
+
+def fem_check():
+    """The FEM's steady k_app at the force of every measured point (on the cell porosph
+    fits at its resolution), to regimes_onset_fem.json; points already checked are kept."""
+    import porosph as pph
+    from porosph.analysis.fem import PeriodicCell
+    from porosph.io import atomic_write_text
+    from validate_regimes import MESH
+    rows = json.loads(DATA.read_text())["rows"]
+    out = json.loads(FEM_DATA.read_text()) if FEM_DATA.exists() else {"rows": {}}
+    for r in rows:
+        if _fem_key(r) in out["rows"]:
+            continue
+        arr, frac = ARRAYS[r["array"]]
+        sim = pph.Simulation.from_config(point_config(
+            arr, frac, r["resolution"], r["target_reynolds"], 30.0, 40.0), dry_run=True)
+        geo, force = sim.scene.geometry, float(sim.fluid.force_magnitude)
+        t = time.perf_counter()
+        cell = PeriodicCell(geo.L, geo.Ly, [tuple(c) for c in geo.centres], geo.a,
+                            FLUID["dynamic_viscosity"], FLUID["density"], MESH)
+        x, its = cell.continued((force, 0.0))
+        U = cell.superficial_velocity(x, (1.0, 0.0))
+        k_fem = FLUID["dynamic_viscosity"] * U / (FLUID["density"] * force)
+        out["rows"][_fem_key(r)] = {"force": force, "k_fem": k_fem,
+                                    "method": "newton (continued in the force)",
+                                    "newton_iterations": its, "n_unknowns": cell.n_dofs,
+                                    "reynolds_fem": U * geo.flow_scales().length / r["nu"],
+                                    "wall_s": time.perf_counter() - t}
+        s = r.get("stability") or {}
+        k = s.get("steady_permeability")
+        e = f"{100 * (k / k_fem - 1):+.3f}%" if k else "-"
+        print(f"{_fem_key(r):<24s} FEM Re {out['rows'][_fem_key(r)]['reynolds_fem']:.4g} "
+              f"({its} Newton iterations): steady k / k_FEM - 1 = {e}", flush=True)
+        out["mesh"] = "L/30 (L/90 at the cylinders)"
+        atomic_write_text(FEM_DATA, json.dumps(out, indent=1) + "\n")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arrays", nargs="+", default=["square_0.2", "hexagonal_0.2"],
@@ -425,8 +480,12 @@ def main(argv=None):
                     help="run.unsteady_periods: the march past an unstable steady state")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--report", action="store_true")
+    ap.add_argument("--fem-check", action="store_true",
+                    help="each measured steady state's k against the FEM's at its force")
     a = ap.parse_args(argv)
-    if not a.report:
+    if a.fem_check:
+        fem_check()
+    elif not a.report:
         measure(a.arrays, a.resolution, a.re, a.periods, a.unsteady_periods, a.threads)
     report()
     return 0
