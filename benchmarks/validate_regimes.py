@@ -82,6 +82,7 @@ def point(arrangement, fraction, n, re, fem_cache, threads=2):
     return {"array": f"{arrangement}_{fraction}", "resolution": n, "target_reynolds": re,
             "force": force, "reynolds": float(res.reynolds), "k_app": float(res.permeability),
             "k_fem": fem["k"], "fem_converged": fem["converged"],
+            "fem_method": fem.get("method"),
             "error": err, "converged": bool(res.converged),
             "iterations": (res.steady or {}).get("iterations"), "wall_s": wall,
             "resolved_reynolds": float(limit), "resolved": bool(re <= limit),
@@ -141,7 +142,8 @@ def fem_again():
             c = data["fem"][key] = {"k": float(fem.permeability), "converged": True,
                                     "method": fem.method,
                                     "wall_s": time.perf_counter() - t}
-        r.update(k_fem=c["k"], fem_converged=True, error=float(r["k_app"] / c["k"] - 1))
+        r.update(k_fem=c["k"], fem_converged=True, fem_method=c["method"],
+                 error=float(r["k_app"] / c["k"] - 1))
         print(f"{r['array']:<14s} {r['resolution']:>4d} Re {r['reynolds']:.3g}: FEM "
               f"{c['method']}, k_app / k_FEM - 1 = {100 * r['error']:+.3f}%", flush=True)
         data["fem_method"] = FEM_METHOD
@@ -186,7 +188,7 @@ def report():
                 if r is None:
                     cells.append("")
                     continue
-                newton = "newton" in (data["fem"].get(_key(r, data), {}).get("method") or "")
+                newton = "newton" in (r.get("fem_method") or "")
                 kf = f"{r['k_fem']:.4g}" + (" N" if newton else "") if r["k_fem"] else None
                 if kf and kf not in kfs:
                     kfs.append(kf)
@@ -231,17 +233,6 @@ def report():
                   "their k_app is the last Newton iterate's.")
     atomic_write_text(DOC, "\n".join(md) + "\n")
     print(f"wrote {DOC}")
-
-
-def _key(row, data):
-    """The FEM cache's key of a row: its array, target Re and the cell whose k_FEM it
-    holds."""
-    arr, frac = ARRAYS[row["array"]]
-    head = f"{arr}_{frac}_{row['target_reynolds']}_"
-    for k, v in data["fem"].items():
-        if k.startswith(head) and v.get("k") == row["k_fem"]:
-            return k
-    return ""
 
 
 def main(argv=None):
