@@ -436,7 +436,7 @@ def fem_check():
     """The FEM's steady k_app at the force of every measured point (on the cell porosph
     fits at its resolution), to regimes_onset_fem.json; points already checked are kept."""
     import porosph as pph
-    from porosph.analysis.fem import PeriodicCell
+    from porosph.analysis.fem import fem_reference
     from porosph.io import atomic_write_text
     from validate_regimes import MESH
     rows = json.loads(DATA.read_text())["rows"]
@@ -449,21 +449,20 @@ def fem_check():
             arr, frac, r["resolution"], r["target_reynolds"], 30.0, 40.0), dry_run=True)
         geo, force = sim.scene.geometry, float(sim.fluid.force_magnitude)
         t = time.perf_counter()
-        cell = PeriodicCell(geo.L, geo.Ly, [tuple(c) for c in geo.centres], geo.a,
-                            FLUID["dynamic_viscosity"], FLUID["density"], MESH)
-        x, its = cell.continued((force, 0.0))
-        U = cell.superficial_velocity(x, (1.0, 0.0))
-        k_fem = FLUID["dynamic_viscosity"] * U / (FLUID["density"] * force)
-        out["rows"][_fem_key(r)] = {"force": force, "k_fem": k_fem,
-                                    "method": "newton (continued in the force)",
-                                    "newton_iterations": its, "n_unknowns": cell.n_dofs,
-                                    "reynolds_fem": U * geo.flow_scales().length / r["nu"],
+        # Newton directly: past Re 40 Picard's iteration does not converge here
+        fem = fem_reference(geo, FLUID["dynamic_viscosity"], FLUID["density"], (force, 0.0),
+                            mesh_size=MESH, inertia=True, picard=False)
+        k_fem = float(fem.permeability)
+        out["rows"][_fem_key(r)] = {"force": force, "k_fem": k_fem, "method": fem.method,
+                                    "n_unknowns": fem.n_unknowns,
+                                    "reynolds_fem": fem.superficial_velocity
+                                    * geo.flow_scales().length / r["nu"],
                                     "wall_s": time.perf_counter() - t}
         s = r.get("stability") or {}
         k = s.get("steady_permeability")
         e = f"{100 * (k / k_fem - 1):+.3f}%" if k else "-"
         print(f"{_fem_key(r):<24s} FEM Re {out['rows'][_fem_key(r)]['reynolds_fem']:.4g} "
-              f"({its} Newton iterations): steady k / k_FEM - 1 = {e}", flush=True)
+              f"({fem.method}): steady k / k_FEM - 1 = {e}", flush=True)
         out["mesh"] = "L/30 (L/90 at the cylinders)"
         atomic_write_text(FEM_DATA, json.dumps(out, indent=1) + "\n")
 

@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("skfem")
 pytest.importorskip("gmsh")
 
-from porosph.analysis.fem import PeriodicCell  # noqa: E402
+from porosph.analysis.fem import PeriodicCell, solve_cell  # noqa: E402
 
 L = 1e-3
 A = L * math.sqrt(0.2 / math.pi)          # square array, solid fraction 0.2
@@ -59,6 +59,16 @@ def test_continuation_reaches_the_state_a_direct_newton_solve_misses(cell, monke
     U = cell.superficial_velocity(x, (1.0, 0.0))
     assert abs(U / cell.superficial_velocity(direct, (1.0, 0.0)) - 1) < 1e-9
     assert its >= 3
+
+
+def test_solve_cell_by_picard_or_newton_gives_one_permeability():
+    """solve_cell's two steady Navier-Stokes paths, Picard and (picard=False) Newton's
+    method, solve the same equations: the same k to 1e-9, each named in ``method``."""
+    args = (L, L, [(L / 2, L / 2)], A, 1e-3, 1000.0, (2.0, 0.0), L / 12)
+    p = solve_cell(*args, inertia=True)
+    n = solve_cell(*args, inertia=True, picard=False)
+    assert p.method == "picard" and n.method.startswith("newton")
+    assert abs(n.permeability / p.permeability - 1) < 1e-9
 
 
 def test_jacobian_is_the_residuals_derivative(cell):

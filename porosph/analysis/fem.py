@@ -368,23 +368,26 @@ def _velocity_change(cell, x_new, x_old):
 
 def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
                mesh_size=None, inertia: bool = False, tol: float = 1e-10,
-               max_iter: int = 50) -> FEMSolution:
+               max_iter: int = 50, picard: bool = True) -> FEMSolution:
     """Stokes flow through the periodic cell [0, Lx] x [0, Ly] with cylinders of the given
     radius at ``centres`` (their periodic images included). ``inertia=True`` solves the
     steady Navier-Stokes equations instead, for cases outside the creeping regime: Picard
     iteration on rho (w . grad) u (w the previous iterate), and where that does not converge
     Newton's method continued in the force (:meth:`PeriodicCell.continued`), which follows
-    the steady branch up to and past the onset of unsteady flow; ``method`` says which."""
+    the steady branch up to and past the onset of unsteady flow (directly with
+    ``picard=False``, which saves Picard's iterations where they are known not to converge);
+    ``method`` says which."""
     cell = PeriodicCell(Lx, Ly, centres, radius, mu, rho, mesh_size)
     method = "stokes"
-    if inertia:
+    x = None if inertia else cell.stokes(force)
+    if inertia and picard:
         try:
             x, method = cell.picard(force, tol=tol, max_iter=max_iter), "picard"
-        except RuntimeError:
-            x, _ = cell.continued(force, tol=tol)
-            method = "newton (continued in the force)"
-    else:
-        x = cell.stokes(force)
+        except RuntimeError:               # no convergence: Newton's method below
+            pass
+    if x is None:
+        x, _ = cell.continued(force, tol=tol)
+        method = "newton (continued in the force)"
     f = np.asarray(force, float)
     U = cell.superficial_velocity(x, f)
     k = mu * U / (rho * np.linalg.norm(f))
@@ -392,8 +395,8 @@ def solve_cell(Lx, Ly, centres, radius, mu=1e-3, rho=1000.0, force=(1e-4, 0.0),
                        (Lx, Ly), method)
 
 
-def fem_reference(geometry, mu, rho, force, mesh_size=None, inertia=False):
+def fem_reference(geometry, mu, rho, force, mesh_size=None, inertia=False, picard=True):
     """The FEM solution of a cylinder-array geometry's cell (porosph.geometry.cylinders):
     :func:`solve_cell` on its cell, centres and radius."""
     return solve_cell(geometry.L, geometry.Ly, [tuple(c) for c in geometry.centres], geometry.a,
-                      mu, rho, force, mesh_size, inertia=inertia)
+                      mu, rho, force, mesh_size, inertia=inertia, picard=picard)
