@@ -347,7 +347,10 @@ def test_a_killed_march_past_an_unstable_state_resumes_where_it_was(tmp_path):
     assert full["stable"] is False and "unstable at step" in full["march_failed"]
     failed_at = int(full["march_failed"].split("unstable at step ")[1].split()[0])
     assert failed_at > full["steps"] + 1000
-    at = (full["steps"] + failed_at) // 2                  # in the march past the test
+    # in the march past the test, halfway to its first non-finite chunk (the failure is
+    # caught up to a wall second later)
+    blown = min(k for k, U in seen.steps if k > full["steps"] and not np.isfinite(U))
+    at = (full["steps"] + blown) // 2
     resumed, steps = _interrupted_then_resumed(cfg, at, tmp_path / "o")
     assert steps[0][0] > full["steps"]
     r = resumed.stability

@@ -82,6 +82,14 @@ NEWTON_FORCING = 1e-2
 NEWTON_MAX_STEPS = 30
 NEWTON_BACKTRACK = 6
 NEWTON_ACCEPT = 2.0
+# A Newton step whose linear solve ends above this relative residual (a Krylov space that did
+# not act on the residual) tells nothing about k's error: the solve does not stop on it.
+NEWTON_TRUST = 0.5
+# The Oseen velocity block (advection_operator) is factorised by incomplete LU with these
+# SuperLU settings (scipy.sparse.linalg.spilu): at Re 114 on the square array at 150 across
+# (run.tolerance 1e-6) GMRES reached 1e-2 in 164 iterations against 158 with the exact LU.
+ILU_DROP_TOL = 1e-4
+ILU_FILL_FACTOR = 10.0
 # ... or, checked every run.steady_check_every iterations, until the step's change of k is
 # known to this share of run.tolerance
 NEWTON_K_SHARE = 0.1
@@ -118,6 +126,23 @@ def viscous_operator(eng):
     rows, cols, kks = eng.fluid_pairs(off)
     nf = eng.n_fluid
     return (sp.csr_matrix((c[kks], (rows, cols)), shape=(nf, nf)) + sp.diags(lam)).tocsr()
+
+
+def advection_operator(eng, v):
+    """The Picard part of the linearised advection about the velocities v, as a sparse scalar
+    operator on the fluid particles: (C q)_i = sum_j w_ij (q_i - q_j) with
+    w_ij = (m / rho0) (v_i . r_ij) F_ij, the fluid-fluid pairs of the eulerian advection
+    term (Lind & Stansby 2016, eq. 3, in the difference form of Monaghan 2005, eq. 2.13) with
+    rho_j = rho0, so that -(v . grad) q = C q for each velocity component q. Left to the
+    Krylov method: the walls' share (the boundary model's ghost velocity) and the Newton part
+    (dv . grad) v."""
+    import scipy.sparse as sp
+    ST, P, D = eng.ST, eng.P, eng.dim
+    rows, cols, kks = eng.fluid_pairs(ST.off)
+    w = P.m / P.rho0 * np.einsum("nd,nd->n", v[rows], ST.r[kks][:, :D]) * ST.F[kks]
+    nf = eng.n_fluid
+    W = sp.csr_matrix((w, (rows, cols)), shape=(nf, nf))
+    return (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
 
 
 def site_stencil(eng):
@@ -481,9 +506,23 @@ class SteadySolver:
             return out
         return matvec
 
-    def _preconditioner(self, rep):
-        """M = diag(A_h^-1, S_h^-1) in the scaled unknowns, and the bytes it stores."""
+    def _preconditioner(self, rep, advection=None):
+        """M = diag(A_h^-1, S_h^-1) in the scaled unknowns, and the bytes it stores.
+
+        With ``advection`` (the Picard operator C about the Newton iterate,
+        :func:`advection_operator`) M takes the Oseen form for finite Reynolds numbers, after
+        the pressure convection-diffusion preconditioner (Kay, Loghin & Wathen 2002, SIAM J.
+        Sci. Comput. 24, 237; Elman, Silvester & Wathen 2014, Finite Elements and Fast
+        Iterative Solvers, 2nd ed., sec. 9.2): the velocity block is -(A + C), factorised by
+        incomplete LU, and the Schur part gains the convection term. From
+        S = c^2 Delta_p F_p^-1 with F_p = -nu Delta_p + v . grad_p (the commutator
+        approximation), S^-1 = -(nu / c^2) + (1 / c^2) (v . grad_p) Delta_p^-1, and with
+        Delta_p = -L_7 / dx^2 and v . grad = -C the added term is +(dx^2 / c^2) C L_7^-1 r.
+        Without it, at Re 114 on the square array at 150 across, GMRES(100) did not lower
+        the Newton residual in 2,000 iterations; with the Oseen velocity block alone it
+        took 1,031 iterations to 1e-2, with both 164."""
         import numba
+        import scipy.sparse.linalg as spla
         eng, D, nf = self.eng, self.eng.dim, self.eng.n_fluid
         nu, c = self.fluid.nu, self.plan.sound_speed
         t0 = time.perf_counter()
@@ -501,20 +540,36 @@ class SteadySolver:
             eng.shared.clear()            # one preconditioner held at a time
             eng.shared[key] = (Mv, Mp, level, pore)
         Mv, Mp, level, pore = eng.shared[key]
-        rep.timings["setup_s"] = time.perf_counter() - t0
+        velocity = None
+        if advection is not None:
+            K = (viscous_operator(eng) - advection).tocsc()
+            velocity = spla.spilu(K, drop_tol=ILU_DROP_TOL, fill_factor=ILU_FILL_FACTOR)
+            del K
+        rep.timings["setup_s"] = rep.timings.get("setup_s", 0.0) + time.perf_counter() - t0
         rep.levels = {"velocity": Mv.sizes, "darcy": Mp.sizes}
         rep.fluid_components = level.count
         stored = pore.nbytes + Mv.nbytes + Mp.nbytes
+        if velocity is not None:
+            # the factors (values and row indices) and the convection operator
+            stored += 12 * (velocity.L.nnz + velocity.U.nnz) \
+                + advection.data.nbytes + advection.indices.nbytes + advection.indptr.nbytes
         darcy = (nu / c**2) * eng.dx**2 / self.k_est
+        convection = eng.dx**2 / c**2
         Vs, Rs, Fs, Cs = self.Vs, self.Rs, self.Fs, self.Cs
 
         def precond(y):
             ra = y[:nf * D].reshape(nf, D) * Fs
             rd = y[nf * D:] * Cs
             out = np.empty(y.size)
-            out[:nf * D] = (Mv(ra) * (-1.0 / Vs)).ravel()          # A^-1 = -(-A)^-1
+            if velocity is None:
+                out[:nf * D] = (Mv(ra) * (-1.0 / Vs)).ravel()          # A^-1 = -(-A)^-1
+            else:
+                out[:nf * D] = (velocity.solve(ra) * (-1.0 / Vs)).ravel()
             far = level.remove(Mp(level.remove(rd).reshape(nf, 1)).ravel())
-            out[nf * D:] = -(pore(rd) + darcy * far) / Rs
+            schur = pore(rd) + darcy * far
+            if advection is not None:
+                schur -= convection * (advection @ far)
+            out[nf * D:] = -schur / Rs
             return out
         return precond, stored
 
@@ -561,6 +616,11 @@ class SteadySolver:
         total, k_last, nbytes = 0, None, 0
         for step in range(NEWTON_MAX_STEPS):
             v_base, rho_base, R_base = v.copy(), rho.copy(), R
+            if step > 0:
+                # the Oseen preconditioner about this iterate (from rest: the Stokes one)
+                precond = None               # the last iterate's factors go first
+                precond, held = self._preconditioner(rep, advection_operator(eng, v_base))
+                stored = max(stored, held)
 
             matvec = self._jacobian(v_base, rho_base, R_base, eps)
             gm = _GMRES(matvec, precond, -R_base,
@@ -609,14 +669,24 @@ class SteadySolver:
             now = time.perf_counter()
             rep.history.append({"iteration": total, "newton_step": step + 1,
                                 "relative_residual": float(norm2(R)) / r_rest, "k": k,
+                                "momentum_residual": float(np.sqrt(np.mean(R[:nf * D]**2)
+                                                                   * D)),
                                 "relative_change": change, "step_length": lam,
+                                "linear_residual": res,
                                 "error_estimate": change, "seconds": now - ts})
-            self.log(f"porosph: steady Newton step {step + 1}: {gm.total} Krylov iterations, "
-                     f"residual {float(norm2(R)) / r_rest:.2e} of the force's, k {k:.6g} m^2"
+            self.log(f"porosph: steady Newton step {step + 1}: {gm.total} Krylov iterations "
+                     f"(linear residual {res:.1e}), residual {float(norm2(R)) / r_rest:.2e} "
+                     f"of the force's, k {k:.6g} m^2"
                      + ("" if change is None else f", change {change:.1e}")
                      + ("" if lam == 1.0 else f", step length {lam:g}"))
             k_last = k
-            if change is not None and change < self.tol:
+            # a step whose Krylov space did not act on the residual (the weakly damped modes
+            # of a wake near the onset of unsteady flow) says nothing of k's error; then the
+            # residual acceleration bounds it: a uniform residual a changes U by k a / nu,
+            # k by |a| / |f| of itself, and a non-uniform one by less
+            momentum = float(np.sqrt(np.mean(R[:nf * D]**2) * D))
+            if change is not None and change < self.tol \
+                    and (res <= NEWTON_TRUST or momentum < self.tol):
                 rep.converged = True
                 break
             if total >= self.maxit:
