@@ -16,6 +16,7 @@ the discretisation's share. Geometry: porosph's at 100 across (the hexagonal cel
 ratio is fitted to the particle lattice), cell 1 mm, water; Re = U d / nu, U superficial.
 
     python benchmarks/fem_onset.py [--arrays square_0.2 hexagonal_0.2] [--meshes 30 45]
+        [--re-start 80]
 
 Writes benchmarks/results/fem_onset.json after each point (a finished array and mesh is
 skipped when run again) and prints one line per point.
@@ -86,7 +87,7 @@ def _mode(p):
                    2 * math.pi * p["oscillatory_strouhal"])
 
 
-def measure_one(name, mesh_div, data):
+def measure_one(name, mesh_div, data, re_start=RE_START):
     from porosph.analysis.fem import PeriodicCell
     from porosph.io import atomic_write_text
     geo, d, definition = _geometry(name)
@@ -95,7 +96,7 @@ def measure_one(name, mesh_div, data):
     cell = PeriodicCell(geo.L, geo.Ly, [tuple(c) for c in geo.centres], geo.a,
                         FLUID["dynamic_viscosity"], FLUID["density"], 1e-3 / mesh_div)
     u1 = cell.superficial_velocity(cell.stokes((1.0, 0.0)), (1.0, 0.0))
-    force = RE_START * nu / (u1 * d)
+    force = re_start * nu / (u1 * d)
     row = {"array": name, "mesh": f"cell / {mesh_div}", "mesh_div": mesh_div,
            "n_dofs": cell.n_dofs, "reynolds_definition": definition, "length": d,
            "points": [], "onset": None}
@@ -141,6 +142,9 @@ def measure_one(name, mesh_div, data):
     if pts[-1]["sigma_advective"] <= 0 or len(pts) < 2:
         row["onset"] = None
         save()
+        if len(pts) < 2:
+            print(f"{name} cell/{mesh_div}: unstable at the first point (Re "
+                  f"{pts[0]['reynolds']:.4g}); start lower (--re-start)", flush=True)
         return row
     # regula falsi on sigma(force) between the last stable and the first unstable point
     lo, hi = pts[-2], pts[-1]
@@ -175,6 +179,8 @@ def main(argv=None):
     ap.add_argument("--arrays", nargs="+", default=list(ARRAYS), choices=list(ARRAYS))
     ap.add_argument("--meshes", nargs="+", type=int, default=[30, 45],
                     help="mesh size away from the cylinders: cell / this")
+    ap.add_argument("--re-start", type=float, default=RE_START,
+                    help="the first point's Stokes Reynolds number")
     a = ap.parse_args(argv)
     data = json.loads(DATA.read_text()) if DATA.exists() else {"rows": []}
     for mesh_div in a.meshes:
@@ -183,7 +189,7 @@ def main(argv=None):
                     and (r.get("onset") or (r["points"] and r["points"][-1]["reynolds"]
                                             > RE_MAX))]
             if not done:
-                measure_one(name, mesh_div, data)
+                measure_one(name, mesh_div, data, a.re_start)
     return 0
 
 

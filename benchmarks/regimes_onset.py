@@ -26,6 +26,8 @@ Cell 1 mm, water, Wendland C2 at h = 1.5 dx, mirror walls.
         [--re 80 150 250] [--periods 30] [--unsteady-periods 80]
     python benchmarks/regimes_onset.py --report      # only docs/validation/regimes_onset.md
     python benchmarks/regimes_onset.py --fem-check   # each steady state's k against the FEM
+    python benchmarks/regimes_onset.py --steady-again   # each steady state by today's solver
+    python benchmarks/regimes_onset.py --again ...   # the asked points measured again
 
 Writes benchmarks/results/regimes_onset.json after each point and prints one line per point.
 --fem-check solves the steady Navier-Stokes flow of each measured point's cell at its force
@@ -52,9 +54,11 @@ from validate_regimes import ARRAYS, FLUID, config  # noqa: E402  (the same case
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "benchmarks" / "results" / "regimes_onset.json"
 FEM_DATA = ROOT / "benchmarks" / "results" / "regimes_onset_fem.json"
+STEADY_DATA = ROOT / "benchmarks" / "results" / "regimes_onset_steady.json"
 DOC = ROOT / "docs" / "validation" / "regimes_onset.md"
 CELL_RE_CAP = 30.0
 HISTORY_RECORDS = 3000
+AGAIN_TOLERANCE = 1e-5    # run.tolerance of --steady-again
 
 
 def point_config(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
@@ -108,7 +112,7 @@ def point(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
     return row
 
 
-def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2):
+def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2, again=False):
     from porosph.io import atomic_write_text
     data = json.loads(DATA.read_text()) if DATA.exists() else {"rows": []}
     data["rows"] = [r for r in data["rows"] if "stability" in r or "failed" in r]
@@ -118,7 +122,7 @@ def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2):
         s = r.get("stability") or {}
         return s.get("stable") is not False or r.get("unsteady_periods", 0) >= unsteady_periods
     key = lambda r: (r["array"], r["resolution"], r["target_reynolds"])
-    done = {key(r) for r in data["rows"] if done(r)}
+    done = set() if again else {key(r) for r in data["rows"] if done(r)}
     print(f"{'array':<14s} {'N':>4s} {'Re':>7s} {'cell Re':>7s} {'sigma d/U':>10s} "
           f"{'St':>7s} {'k_app/k_steady':>14s} {'s':>6s}", flush=True)
     for name in arrays:
@@ -325,13 +329,20 @@ def report():
           "The steady state's k_app is checked against the FEM's steady Navier-Stokes "
           "solution at the same force on the same cell (--fem-check, "
           "benchmarks/results/regimes_onset_fem.json: Taylor-Hood P2-P1, mesh L/30, L/90 at "
-          "the cylinders, Newton's method continued in the force), stable or not.", "",
-          "| array | N across | Re | cell Re | steady k_app / k_FEM - 1 | sigma d/U | "
+          "the cylinders, Newton's method continued in the force), stable or not: the state "
+          "the test ran from, and the state today's steady solver finds at the same force "
+          "(--steady-again, benchmarks/results/regimes_onset_steady.json, run.tolerance "
+          f"{AGAIN_TOLERANCE:g}, with its wall time in s on 2 threads). The steady solver's Newton steps take the Oseen preconditioner "
+          "(docs/steady_solver.md); states solved before it stopped up to 1.5% off where "
+          "its linear solves stalled.", "",
+          "| array | N across | Re | cell Re | steady k_app / k_FEM - 1: test's state; "
+          "solved again (s) | sigma d/U | "
           "deviation end / start | test "
           "(steps) | the flow past an unstable state: k_app / k_app(steady state), "
           "fluctuation, St, kind | wall s |",
           "|---|---|---|---|---|---|---|---|---|---|"]
     femk = json.loads(FEM_DATA.read_text())["rows"] if FEM_DATA.exists() else {}
+    again = json.loads(STEADY_DATA.read_text())["rows"] if STEADY_DATA.exists() else {}
     for r in sorted(tested, key=lambda r: (r["array"], r["resolution"], r["reynolds"])):
         s, u = r["stability"], r.get("unsteady")
         re = f"{r['reynolds']:.3g}" + ("" if r["resolved"] else " (above the resolution "
@@ -356,6 +367,10 @@ def report():
         fk = femk.get(_fem_key(r))
         ek = (f"{100 * (s['steady_permeability'] / fk['k_fem'] - 1):+.2f}%"
               if fk and s.get("steady_permeability") else "")
+        sa = again.get(_fem_key(r))
+        if fk and sa:
+            ek += (f"; {100 * (sa['k_app'] / fk['k_fem'] - 1):+.2f}% ({sa['wall_s']:.0f})"
+                   + ("" if sa["converged"] else ", not converged"))
         md.append(f"| {r['array']} | {r['resolution']} | {re} | "
                   f"{s['steady_cell_reynolds']:.3g} | {ek} | {_sigma(r):+.3f} | {grow:.3g} | "
                   f"{verdict} | {flow} | {r['wall_s']:.0f} |")
@@ -467,6 +482,39 @@ def fem_check():
         atomic_write_text(FEM_DATA, json.dumps(out, indent=1) + "\n")
 
 
+def steady_again(threads=2):
+    """Each measured point's steady state solved again by today's steady solver (no
+    stability test), to regimes_onset_steady.json: the k_app, Re and the solve's record, so
+    that the report compares both states with the FEM where the rows' tests ran from an
+    earlier solver's state."""
+    import porosph as pph
+    from porosph.io import atomic_write_text
+    rows = json.loads(DATA.read_text())["rows"]
+    out = {"rows": {}}
+    for r in rows:
+        arr, frac = ARRAYS[r["array"]]
+        cfg = point_config(arr, frac, r["resolution"], r["target_reynolds"], 0.0, 1.0, threads)
+        # k to 1e-5 (the comparison is at 1e-3): near the onset the linear solves stall on
+        # the wake's weakly damped modes and the residual acceleration's bound on k's error
+        # stays a few 1e-6 (docs/steady_solver.md)
+        cfg["run"]["tolerance"] = AGAIN_TOLERANCE
+        t = time.perf_counter()
+        res = pph.Simulation.from_config(cfg).run(quiet=True)
+        st = res.steady or {}
+        out["rows"][_fem_key(r)] = {
+            "tolerance": AGAIN_TOLERANCE, "threads": threads,
+            "k_app": float(res.permeability), "reynolds": float(res.reynolds),
+            "converged": bool(res.converged), "iterations": st.get("iterations"),
+            "newton_steps": st.get("newton_steps"),
+            "momentum_residual": st.get("momentum_residual"),
+            "wall_s": time.perf_counter() - t}
+        o = out["rows"][_fem_key(r)]
+        print(f"{_fem_key(r):<24s} Re {o['reynolds']:.4g} k {o['k_app']:.6g} "
+              f"({o['iterations']} iterations, {o['newton_steps']} Newton steps, "
+              f"{o['wall_s']:.0f} s)", flush=True)
+        atomic_write_text(STEADY_DATA, json.dumps(out, indent=1) + "\n")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arrays", nargs="+", default=["square_0.2", "hexagonal_0.2"],
@@ -481,11 +529,18 @@ def main(argv=None):
     ap.add_argument("--report", action="store_true")
     ap.add_argument("--fem-check", action="store_true",
                     help="each measured steady state's k against the FEM's at its force")
+    ap.add_argument("--steady-again", action="store_true",
+                    help="each measured point's steady state solved again (no test)")
+    ap.add_argument("--again", action="store_true",
+                    help="measure the asked points again even where they are done")
     a = ap.parse_args(argv)
     if a.fem_check:
         fem_check()
+    elif a.steady_again:
+        steady_again(a.threads)
     elif not a.report:
-        measure(a.arrays, a.resolution, a.re, a.periods, a.unsteady_periods, a.threads)
+        measure(a.arrays, a.resolution, a.re, a.periods, a.unsteady_periods, a.threads,
+                a.again)
     report()
     return 0
 

@@ -213,6 +213,52 @@ def test_eulerian_newton_equals_marched():
     assert steady.history[-1]["U"] < 0.97 * steady.history[0]["U"]     # step 1: Stokes
 
 
+def test_advection_operator_is_the_linearised_advection_term():
+    """advection_operator (the Oseen preconditioner's velocity block) is the eulerian pass's
+    own linearised advection: about a uniform flow V (where the Newton part (dv . grad) v
+    vanishes) the Jacobian product of the rate pass minus the one about rest is C dv at
+    every particle whose neighbours are all fluid, to the difference's truncation (1e-6);
+    with the opposite sign it would be off by 2."""
+    import math
+
+    import numpy as np
+
+    import porosph as pph
+    from porosph.plan import scale_permeability
+    from porosph.solvers.steady import SteadySolver, advection_operator
+    cfg = {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.2,
+                                        "cell_size": 1e-3},
+           "resolution": 24, "fluid": {"body_force": [1.0, 0.0], "reynolds": 10.0},
+           "run": {"mode": "eulerian", "solver": "steady"}}
+    sim = pph.Simulation.from_config(cfg)
+    eng = sim.prepare()
+    eng.module.build_cells(eng.S, eng.P)
+    s = SteadySolver(eng, sim.plan, sim.fluid, sim.scene.geometry,
+                     scale_permeability(sim.scene.geometry))
+    s._scales()
+    nf, D = eng.n_fluid, eng.dim
+    rho = np.full(nf, sim.fluid.density)
+    x = eng.S.x[:nf, :D]
+    V = np.tile([0.7 * s.Vs, -0.3 * s.Vs], (nf, 1))
+    dv = np.stack([np.sin(2 * math.pi * x[:, 1] / 1e-3), np.cos(2 * math.pi * x[:, 0] / 1e-3)],
+                  axis=1)
+    z = np.concatenate([dv.ravel(), np.zeros(nf)])
+    eps = 1e-3 * math.sqrt(nf * (D + 1))
+
+    def product(v):
+        a, d = s._rates(v, rho)
+        R = s._pack(a, d).copy()
+        return s._jacobian(v.copy(), rho.copy(), R, eps)(z)[:nf * D].reshape(nf, D) * s.Fs
+    diff = product(V) - product(np.zeros((nf, D)))
+    rows, _, _ = eng.fluid_pairs(eng.ST.off)
+    inner = np.bincount(rows, minlength=nf) == eng.ST.off.shape[0]
+    assert inner.sum() > nf // 3
+    C = advection_operator(eng, V)
+    mine = C @ (dv * s.Vs)
+    err = np.linalg.norm((diff - mine)[inner]) / np.linalg.norm(diff[inner])
+    assert err < 1e-6, err
+
+
 def test_stop_estimate_reads_a_geometric_tail_and_a_zigzag_envelope():
     """The remaining change of k (solvers.steady._tail_estimate): for changes decaying
     geometrically both readings give the exact tail c q / (1 - q); for a zigzag decay (each

@@ -582,19 +582,19 @@ class SteadySolver:
     def _solve_newton(self) -> SteadyReport:
         """The eulerian mode's steady state, R(x) = 0 with the advection terms: inexact Newton
         (Dembo, Eisenstat & Steihaug 1982, SIAM J. Numer. Anal. 19, 400), each step
-        J(x_k) dx = -R(x_k) solved by the same preconditioned GMRES as the creeping mode, its
-        products the engine's rate pass differenced about x_k (Knoll & Keyes 2004, J. Comput.
-        Phys. 193, 357: Jacobian-free Newton-Krylov), to the relative residual
-        NEWTON_FORCING or until the step's change of k is known to NEWTON_K_SHARE of
-        run.tolerance (its tail estimate, as in the creeping solve). The first step, from
-        rest, is the Stokes solution (the advection
-        terms are quadratic: their Jacobian at rest vanishes). A step that raises the
-        residual more than NEWTON_ACCEPT-fold is halved (backtracking, up to NEWTON_BACKTRACK
-        times: the residual norm is dominated by the slow near-null pressure modes once the
-        flow is nearly converged, and steps that resolve them may raise it a little while k
-        still converges); the solve stops when a step changes k by less than run.tolerance,
-        or as not converged at NEWTON_MAX_STEPS or at run.steady_max_iterations Krylov
-        iterations in all."""
+        J(x_k) dx = -R(x_k) solved by preconditioned GMRES, its products the engine's rate
+        pass differenced about x_k (Knoll & Keyes 2004, J. Comput. Phys. 193, 357:
+        Jacobian-free Newton-Krylov), to the relative residual NEWTON_FORCING or until the
+        step's change of k is known to NEWTON_K_SHARE of run.tolerance (its tail estimate,
+        as in the creeping solve). The first step, from rest, is the Stokes solution (the
+        advection terms are quadratic: their Jacobian at rest vanishes), with the Stokes
+        preconditioner; every later step takes the Oseen one about its iterate
+        (_preconditioner with advection_operator). A step that raises the residual more
+        than NEWTON_ACCEPT-fold is halved (backtracking, up to NEWTON_BACKTRACK times). The
+        solve stops when a step changes k by less than run.tolerance and either its linear
+        solve got below NEWTON_TRUST of its starting residual or the residual acceleration
+        is below run.tolerance of the force; or as not converged at NEWTON_MAX_STEPS or at
+        run.steady_max_iterations Krylov iterations in all."""
         eng = self.eng
         nf, D = eng.n_fluid, eng.dim
         rho0 = self.fluid.density
