@@ -179,12 +179,29 @@ def steady_fits(dim, n_fluid, basis_vectors, share):
     return ok, f"the steady solver needs {need / 2**30:.1f} GiB of the {where} available"
 
 
+def oseen_bytes(dim, support_cells=3.0) -> float:
+    """The eulerian steady solver's Oseen velocity block per fluid particle
+    (porosph.solvers.steady.advection_operator and its incomplete LU): the operator and the
+    factors, at most ILU_FILL_FACTOR times its nonzeros (measured 9.5 times on the square
+    cylinder array at 100 across), 12 bytes per nonzero, one row per stencil offset within
+    the kernel's support plus the diagonal."""
+    from porosph.solvers.steady import ILU_FILL_FACTOR
+    n = int(math.ceil(support_cells))
+    axes = np.meshgrid(*[np.arange(-n, n + 1)] * dim, indexing="ij")
+    r2 = sum(a.astype(float) ** 2 for a in axes)
+    # at the support radius the kernel vanishes: those offsets are not pairs
+    offsets = int(np.count_nonzero((r2 > 0) & (r2 < support_cells ** 2 * (1.0 - 1e-9))))
+    return (ILU_FILL_FACTOR + 1.0) * (offsets + 1) * 12.0
+
+
 def memory_bytes(dim, mode, solver, sites, n_fluid, basis_vectors=0, image=False,
-                 voxels=0) -> float:
+                 voxels=0, support_cells=3.0) -> float:
     base, per_site = MEMORY[(dim, _family(mode), "image" if image else "analytic")]
     b = base + per_site * sites + IMAGE_BYTES_PER_VOXEL * max(voxels - sites, 0)
     if solver == "steady":
         b += steady_bytes(dim, n_fluid, basis_vectors)
+        if mode == "eulerian":
+            b += oseen_bytes(dim, support_cells) * n_fluid
     return b
 
 
@@ -213,7 +230,8 @@ def estimate(cfg, scene, lay, fluid, support) -> Estimate:
         if solver == "steady" else 0
     image = bool(getattr(scene.geometry, "image_resolution", False))
     voxels = int(np.prod(scene.geometry.shape)) if image else 0
-    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, vectors, image, voxels)
+    b = memory_bytes(scene.dim, lay.mode, solver, sites, n_fluid, vectors, image, voxels,
+                     float(support) / float(scene.dx))
     per = SPEED[(scene.dim, _family(lay.mode))] * 2.0 / max(min(threads, 2), 1)
     if solver == "steady":
         # one rate evaluation, the preconditioner and the Gram-Schmidt products: about 4.5

@@ -311,3 +311,25 @@ def test_a_run_holds_blas_to_one_thread_and_restores_it():
         pm.pm.unregister(probe)
     assert probe.seen and set(probe.seen) == {1}
     assert set(after) == {2}
+
+
+def test_the_estimate_counts_the_oseen_block_of_the_engine_stencil():
+    """The resource estimate of an eulerian steady run includes the Oseen velocity block's
+    incomplete LU (resources.oseen_bytes), with one row entry per offset of the engine's own
+    stencil; a creeping steady run does not hold it."""
+    import porosph as pph
+    from porosph import resources
+    from porosph.solvers.steady import ILU_FILL_FACTOR
+    cfg = {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.2,
+                                        "cell_size": 1e-3},
+           "resolution": 24, "fluid": {"body_force": [1.0, 0.0], "reynolds": 10.0},
+           "run": {"mode": "eulerian", "solver": "steady"}}
+    sim = pph.Simulation.from_config(cfg)
+    eng = sim.prepare()
+    cells = sim.layout.support / sim.scene.dx
+    per = resources.oseen_bytes(2, cells)
+    assert per == (ILU_FILL_FACTOR + 1) * (eng.ST.off.shape[0] + 1) * 12.0
+    sizes = dict(sites=1000, n_fluid=800, basis_vectors=101, support_cells=cells)
+    extra = resources.memory_bytes(2, "eulerian", "steady", **sizes) \
+        - resources.memory_bytes(2, "creeping", "steady", **sizes)
+    assert extra == pytest.approx(per * 800)
