@@ -58,6 +58,9 @@ IMAGE_BYTES_PER_VOXEL = 104.0
 # benchmarks/results/steady_scaling.json (SC 24^3 to 40^3: at most 2.7 kB), and the GMRES basis,
 # min(restart, iterations) + 1 vectors of d + 1 values
 STEADY_SETUP_BYTES_PER_FLUID = 3300.0
+# the eulerian steady solver's incomplete LU fill bound, porosph.solvers.steady.ILU_FILL_FACTOR
+# (the layers keep resources below the solvers; tests/test_steady.py checks they are equal)
+OSEEN_FILL_FACTOR = 10.0
 # seconds per fluid particle-step at 2 threads, the engine benchmark's stepping alone
 # (docs/benchmarks/engine.md: sc_40 creeping 1.33, dynamic 0.51; the Morris lattice creeping
 # 7.84, dynamic 3.30 M particle-steps/s)
@@ -182,16 +185,15 @@ def steady_fits(dim, n_fluid, basis_vectors, share):
 def oseen_bytes(dim, support_cells=3.0) -> float:
     """The eulerian steady solver's Oseen velocity block per fluid particle
     (porosph.solvers.steady.advection_operator and its incomplete LU): the operator and the
-    factors, at most ILU_FILL_FACTOR times its nonzeros (measured 9.5 times on the square
+    factors, at most OSEEN_FILL_FACTOR times its nonzeros (measured 9.5 times on the square
     cylinder array at 100 across), 12 bytes per nonzero, one row per stencil offset within
     the kernel's support plus the diagonal."""
-    from porosph.solvers.steady import ILU_FILL_FACTOR
     n = int(math.ceil(support_cells))
     axes = np.meshgrid(*[np.arange(-n, n + 1)] * dim, indexing="ij")
     r2 = sum(a.astype(float) ** 2 for a in axes)
     # at the support radius the kernel vanishes: those offsets are not pairs
     offsets = int(np.count_nonzero((r2 > 0) & (r2 < support_cells ** 2 * (1.0 - 1e-9))))
-    return (ILU_FILL_FACTOR + 1.0) * (offsets + 1) * 12.0
+    return (OSEEN_FILL_FACTOR + 1.0) * (offsets + 1) * 12.0
 
 
 def memory_bytes(dim, mode, solver, sites, n_fluid, basis_vectors=0, image=False,

@@ -328,6 +328,7 @@ def test_the_estimate_counts_the_oseen_block_of_the_engine_stencil():
     eng = sim.prepare()
     cells = sim.layout.support / sim.scene.dx
     per = resources.oseen_bytes(2, cells)
+    assert resources.OSEEN_FILL_FACTOR == ILU_FILL_FACTOR
     assert per == (ILU_FILL_FACTOR + 1) * (eng.ST.off.shape[0] + 1) * 12.0
     sizes = dict(sites=1000, n_fluid=800, basis_vectors=101, support_cells=cells)
     extra = resources.memory_bytes(2, "eulerian", "steady", **sizes) \
