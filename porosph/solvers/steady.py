@@ -667,10 +667,10 @@ class SteadySolver:
             k = self._permeability(v)
             change = abs(k - k_last) / abs(k) if k_last is not None and k != 0 else None
             now = time.perf_counter()
+            momentum = float(np.sqrt(np.mean(R[:nf * D]**2) * D))    # rms |dv/dt| / |f|
             rep.history.append({"iteration": total, "newton_step": step + 1,
                                 "relative_residual": float(norm2(R)) / r_rest, "k": k,
-                                "momentum_residual": float(np.sqrt(np.mean(R[:nf * D]**2)
-                                                                   * D)),
+                                "momentum_residual": momentum,
                                 "relative_change": change, "step_length": lam,
                                 "linear_residual": res,
                                 "error_estimate": change, "seconds": now - ts})
@@ -684,7 +684,6 @@ class SteadySolver:
             # of a wake near the onset of unsteady flow) says nothing of k's error; then the
             # residual acceleration bounds it: a uniform residual a changes U by k a / nu,
             # k by |a| / |f| of itself, and a non-uniform one by less
-            momentum = float(np.sqrt(np.mean(R[:nf * D]**2) * D))
             if change is not None and change < self.tol \
                     and (res <= NEWTON_TRUST or momentum < self.tol):
                 rep.converged = True
