@@ -668,12 +668,15 @@ class SteadySolver:
             change = abs(k - k_last) / abs(k) if k_last is not None and k != 0 else None
             now = time.perf_counter()
             momentum = float(np.sqrt(np.mean(R[:nf * D]**2) * D))    # rms |dv/dt| / |f|
+            # k's error: the step's change where its linear solve acted on the residual,
+            # else no less than the residual acceleration's bound (below)
+            error = change if change is None or res <= NEWTON_TRUST else max(change, momentum)
             rep.history.append({"iteration": total, "newton_step": step + 1,
                                 "relative_residual": float(norm2(R)) / r_rest, "k": k,
                                 "momentum_residual": momentum,
                                 "relative_change": change, "step_length": lam,
                                 "linear_residual": res,
-                                "error_estimate": change, "seconds": now - ts})
+                                "error_estimate": error, "seconds": now - ts})
             self.log(f"porosph: steady Newton step {step + 1}: {gm.total} Krylov iterations "
                      f"(linear residual {res:.1e}), residual {float(norm2(R)) / r_rest:.2e} "
                      f"of the force's, k {k:.6g} m^2"
@@ -684,8 +687,7 @@ class SteadySolver:
             # of a wake near the onset of unsteady flow) says nothing of k's error; then the
             # residual acceleration bounds it: a uniform residual a changes U by k a / nu,
             # k by |a| / |f| of itself, and a non-uniform one by less
-            if change is not None and change < self.tol \
-                    and (res <= NEWTON_TRUST or momentum < self.tol):
+            if error is not None and error < self.tol:
                 rep.converged = True
                 break
             if total >= self.maxit:
