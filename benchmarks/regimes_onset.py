@@ -484,14 +484,17 @@ def fem_check():
 
 def steady_again(threads=2):
     """Each measured point's steady state solved again by today's steady solver (no
-    stability test), to regimes_onset_steady.json: the k_app, Re and the solve's record, so
+    stability test), to regimes_onset_steady.json (points already there are kept): the
+    k_app, Re and the solve's record, so
     that the report compares both states with the FEM where the rows' tests ran from an
     earlier solver's state."""
     import porosph as pph
     from porosph.io import atomic_write_text
     rows = json.loads(DATA.read_text())["rows"]
-    out = {"rows": {}}
+    out = json.loads(STEADY_DATA.read_text()) if STEADY_DATA.exists() else {"rows": {}}
     for r in rows:
+        if _fem_key(r) in out["rows"]:             # solved already (delete the file to redo)
+            continue
         arr, frac = ARRAYS[r["array"]]
         cfg = point_config(arr, frac, r["resolution"], r["target_reynolds"], 0.0, 1.0, threads)
         # k to 1e-5 (the comparison is at 1e-3): near the onset the linear solves stall on
