@@ -59,6 +59,8 @@ DOC = ROOT / "docs" / "validation" / "regimes_onset.md"
 CELL_RE_CAP = 30.0
 HISTORY_RECORDS = 3000
 AGAIN_TOLERANCE = 1e-5    # run.tolerance of --steady-again
+# each point runs in a folder of its own here (its checkpoints: a killed measurement resumes)
+WORK = Path(__file__).resolve().parent / "work" / "regimes_onset"
 
 
 def point_config(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
@@ -71,7 +73,9 @@ def point_config(arrangement, fraction, n, re, periods, unsteady_periods, thread
     return cfg
 
 
-def point(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
+def point(arrangement, fraction, n, re, periods, unsteady_periods, threads=2, work=None):
+    """One stability test; ``work``: the folder it runs in (checkpointed, resumed from there
+    when run again), None for none."""
     import porosph as pph
     from porosph.plan import resolved_reynolds_for
     cfg = point_config(arrangement, fraction, n, re, periods, unsteady_periods, threads)
@@ -84,7 +88,7 @@ def point(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
            "nu": FLUID["dynamic_viscosity"] / FLUID["density"]}
     t0 = time.perf_counter()
     try:
-        r = sim.run(quiet=True)
+        r = sim.run(work, resume=work is not None, quiet=True)
     except SimulationUnstable as e:             # recorded with its diagnosis
         row.update(failed=str(e)[:1200], wall_s=time.perf_counter() - t0)
         s = getattr(e, "stability", None)       # the test's record, when the test ran
@@ -112,7 +116,8 @@ def point(arrangement, fraction, n, re, periods, unsteady_periods, threads=2):
     return row
 
 
-def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2, again=False):
+def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2, again=False,
+            work=WORK):
     from porosph.io import atomic_write_text
     data = json.loads(DATA.read_text()) if DATA.exists() else {"rows": []}
     data["rows"] = [r for r in data["rows"] if "stability" in r or "failed" in r]
@@ -130,7 +135,8 @@ def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2, again=Fal
         for re in reynolds:
             if (name, n, re) in done:
                 continue
-            row = point(arr, frac, n, re, periods, unsteady_periods, threads)
+            wdir = None if work is None else Path(work) / f"{name}_{n}_{re:g}"
+            row = point(arr, frac, n, re, periods, unsteady_periods, threads, wdir)
             data["rows"] = [r for r in data["rows"] if key(r) != key(row)] + [row]
             data["rows"].sort(key=lambda r: (r["array"], r["resolution"], r["target_reynolds"]))
             atomic_write_text(DATA, json.dumps(data, indent=1) + "\n")
@@ -144,6 +150,15 @@ def measure(arrays, n, reynolds, periods, unsteady_periods, threads=2, again=Fal
                   f"{(u or {}).get('strouhal', float('nan')):>7.3f} "
                   f"{row['k_app'] / s['steady_permeability']:>14.4f} {row['wall_s']:>6.0f}",
                   flush=True)
+
+
+# The cell Reynolds number u_max h / nu from which the eulerian march's own instability (the
+# central advection's) sets in, as these tests measured it: square_0.2 at 50 across unstable at
+# Re 62 (cell Re 10.1) where at 100 and 150 across it is stable at Re 91 and 114; square_0.4 at
+# 150 across growing at sigma d/U +1.56 at Re 136 (cell Re 9.24) where the FEM's is about +0.1,
+# at 100 across at +3.9 (12.2); every test below 8.9 agrees with the finer resolutions and the
+# FEM. A bracket whose unstable side is at or above it does not bracket the flow's onset.
+DISCRETISATION_CELL_RE = 9.0
 
 
 def _sigma(r):
@@ -162,6 +177,11 @@ def critical(rows):
                   if sa < 0 <= sb else None)
             return rc, a, b
     return None, None, None
+
+
+def _discretisations(hi):
+    """Whether an unstable test may show the discretisation's instability, not the flow's."""
+    return hi["stability"]["steady_cell_reynolds"] >= DISCRETISATION_CELL_RE
 
 
 def _bracket(sub):
@@ -193,7 +213,9 @@ def _across_resolutions(groups):
                 br[n] = b
                 out.append(f"- {n} across: stable at Re {b[0][0]:.3g}, unstable at "
                            f"{b[0][1]:.3g}; cell Reynolds numbers {b[1][0]:.3g} and "
-                           f"{b[1][1]:.3g}.")
+                           f"{b[1][1]:.3g}" + (" (the unstable side at or above "
+                                               f"{DISCRETISATION_CELL_RE:g})."
+                                               if b[1][1] >= DISCRETISATION_CELL_RE else "."))
             elif stable:
                 top = max(stable, key=lambda x: x["reynolds"])
                 out.append(f"- {n} across: stable up to Re {top['reynolds']:.3g} (cell "
@@ -235,7 +257,9 @@ def _fem_onset(groups):
            "its linearisation by shift-and-invert Arnoldi; the onset Re_c is where the "
            "largest growth rate crosses zero, St_c = f d / U the frequency of the mode that "
            "crosses there. porosph: the bracket of its stability tests at each resolution "
-           "(the last stable and the first unstable Re) and the interpolated zero.", "",
+           "(the last stable and the first unstable Re) and the interpolated zero; in "
+           "parentheses, with its cell Reynolds number, an unstable side at or above "
+           f"{DISCRETISATION_CELL_RE:g}, which does not bracket the flow's onset (above).", "",
            "| array | FEM mesh | unknowns | FEM Re_c | FEM St_c | FEM wall s | porosph "
            "(N across: stable / unstable Re, interpolated onset) |",
            "|---|---|---|---|---|---|---|"]
@@ -246,7 +270,10 @@ def _fem_onset(groups):
             if a != f["array"]:
                 continue
             rc, lo, hi = critical(sub)
-            if lo is not None:
+            if lo is not None and _discretisations(hi):
+                ours.append(f"{n}: {lo['reynolds']:.3g} / ({hi['reynolds']:.3g}, cell Re "
+                            f"{hi['stability']['steady_cell_reynolds']:.3g})")
+            elif lo is not None:
                 ours.append(f"{n}: {lo['reynolds']:.3g} / {hi['reynolds']:.3g}"
                             + (f", {rc:.3g}" if rc else ""))
         top = max(p["reynolds"] for p in f["points"]) if f["points"] else float("nan")
@@ -324,7 +351,12 @@ def report():
           "half, its fluctuation the rms of U about its trend over the mean, St = f d / <U> "
           "with f the dominant frequency of the transverse superficial velocity. The cell "
           "Reynolds number u_max h / nu is the steady state's (the eulerian mode's central "
-          "advection is measured within 1% of the FEM up to 13.5, docs/choices.md). "
+          "advection is measured within 1% of the FEM up to 13.5, docs/choices.md). Its "
+          "stability is another matter: from a cell Reynolds number of about "
+          f"{DISCRETISATION_CELL_RE:g} the march turns unstable where a finer resolution "
+          "and the FEM are stable (square_0.2 at 50 across, Re 62; square_0.4 at 150 across, "
+          "Re 136, growing 15 times faster than the FEM's mode), so a test unstable there "
+          "does not bracket the flow's onset, and the report says so. "
           f"{definition}. Cell 1 mm, water, Wendland C2 at h = 1.5 dx, mirror walls.", "",
           "The steady state's k_app is checked against the FEM's steady Navier-Stokes "
           "solution at the same force on the same cell (--fem-check, "
@@ -414,11 +446,23 @@ def report():
                      f"{max(x['reynolds'] for x in sub):.3g}, cell Reynolds number "
                      f"{max(x['stability']['steady_cell_reynolds'] for x in sub):.3g})" if st
                      else "unstable at every Re measured (from "
-                     f"{min(x['reynolds'] for x in sub):.3g})")
+                     f"{min(x['reynolds'] for x in sub):.3g}, cell Reynolds number "
+                     f"{min(x['stability']['steady_cell_reynolds'] for x in sub):.3g}"
+                     + (f", at or above {DISCRETISATION_CELL_RE:g}: the discretisation's "
+                        "instability can account for it)"
+                        if all(_discretisations(x) for x in sub) else ")"))
         else:
             cl, ch = (lo["stability"]["steady_cell_reynolds"],
                       hi["stability"]["steady_cell_reynolds"])
-            if rc is not None:
+            if _discretisations(hi):
+                line += (f"stable at Re {lo['reynolds']:.3g} (cell Reynolds number {cl:.3g}); "
+                         f"the next test, unstable at Re {hi['reynolds']:.3g}, has a cell "
+                         f"Reynolds number of {ch:.3g}, at or above "
+                         f"{DISCRETISATION_CELL_RE:g}, where the central advection's own "
+                         "instability can set in: it may be the discretisation's, so the "
+                         f"tests bound the flow's onset from below only, above Re "
+                         f"{lo['reynolds']:.3g} at this resolution")
+            elif rc is not None:
                 cre = cl + (ch - cl) * (rc - lo["reynolds"]) / (hi["reynolds"] - lo["reynolds"])
                 line += (f"unstable from Re {rc:.3g} (sigma crosses zero between Re "
                          f"{lo['reynolds']:.3g} and {hi['reynolds']:.3g}; cell Reynolds number "
@@ -529,6 +573,9 @@ def main(argv=None):
     ap.add_argument("--unsteady-periods", type=float, default=80.0,
                     help="run.unsteady_periods: the march past an unstable steady state")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--work", default=str(WORK),
+                    help="the folder each point runs in, checkpointed; run again, a killed "
+                         "point resumes from its checkpoint ('' for none)")
     ap.add_argument("--report", action="store_true")
     ap.add_argument("--fem-check", action="store_true",
                     help="each measured steady state's k against the FEM's at its force")
@@ -543,7 +590,7 @@ def main(argv=None):
         steady_again(a.threads)
     elif not a.report:
         measure(a.arrays, a.resolution, a.re, a.periods, a.unsteady_periods, a.threads,
-                a.again)
+                a.again, a.work or None)
     report()
     return 0
 
