@@ -38,7 +38,7 @@ def case_schema() -> dict:
         "kernel": Field((str, dict, type(None)), None,
                         doc="kernel name or mapping; null or auto: the scheme's measured "
                             "choice for the mode that runs (morris1997: wendland_c2 with "
-                            "fixed particles, cubic_spline with moving ones; docs/choices.md)"),
+                            "fixed particles and with moving ones; docs/choices.md)"),
         "boundary": Field((str, dict, type(None)), None,
                           doc="boundary model name or mapping; null or auto: the scheme's "
                               "measured choice for the mode that runs (morris1997: mirror with "
@@ -47,6 +47,24 @@ def case_schema() -> dict:
         "eos": Field((str, dict, type(None)), None, doc="equation of state name or mapping"),
         "viscous_eta": Field(float, 1.0e-4, check=lambda v: 0 < v < 1, allowed="in (0, 1)",
                              doc="eta^2 = viscous_eta * h^2 in the Morris viscous denominator"),
+        "transport_velocity": Field(str, "auto", choices=("auto", "on", "off"),
+                                    doc="moving particles (dynamic mode): on moves them with "
+                                        "the transport velocity of Adami, Hu & Adams (2013), "
+                                        "the velocity plus a background pressure's push "
+                                        "towards an even arrangement, with its stress in the "
+                                        "momentum equation; off with the velocity (Morris "
+                                        "1997); auto: on (docs/choices.md). Fixed particles "
+                                        "do not move: no effect there"),
+        "transport_correction": Field(str, "none", choices=("none", "stress", "advective"),
+                                      doc="the transport velocity's term in the momentum "
+                                          "equation: none; stress, Adami, Hu & Adams' "
+                                          "div(rho v (vt - v)) / rho; advective, "
+                                          "((vt - v) . grad) v; none by measurement "
+                                          "(docs/choices.md, 'Transport velocity')"),
+        "transport_pressure": Field(float, 1.0, **in_range(
+            1e-6, 100.0, "the background pressure p_b that pushes the transport velocity, "
+                         "over rho0 c^2 (Adami, Hu & Adams 2013 take p_b = rho0 c^2); it "
+                         "acts on the particles' motion only, unlike eos.background")),
         "time_step": _time_step_schema(),
         "run": _run_schema(),
         "output": _output_schema(),

@@ -177,7 +177,7 @@ AUTO_CATEGORIES = ("kernel", "boundary")
 def choose_components(cfg: dict, scene, fluid, pm, particles_for, resolve_component):
     """Components named ``auto`` (or not named): the scheme's measured choice for the mode
     that runs (``Scheme.mode_defaults``; morris1997: mirror walls and wendland_c2 with fixed
-    particles, morris walls and cubic_spline with moving ones, docs/choices.md).
+    particles, morris walls and wendland_c2 with moving ones, docs/choices.md).
 
     The mode depends on the kernel (the cell Reynolds number U h / nu), so the fixed-particle
     choice is tried first and kept when the mode it gives is creeping or eulerian; else the

@@ -45,6 +45,9 @@ class Result:
     extrapolation: dict | None = None
     mode: str = "dynamic"                # dynamic, creeping or eulerian (auto resolved)
     step_scheme: str = ""                # the integrator's, or the fixed modes' one_pass/split
+    # moving particles with the transport velocity (Adami, Hu & Adams 2013): its background
+    # pressure p_b in Pa; None where the particles move with the velocity or do not move
+    transport_velocity: dict | None = None
     warnings: list = field(default_factory=list)
     # the wall model's own record (mirror: how many solid particles' ghost velocities come
     # from each continuation, porosph.boundaries.mirror.KIND_NAMES)
@@ -91,6 +94,7 @@ class Result:
             "unsteady": self.unsteady,
             "mode": self.mode,
             "step_scheme": self.step_scheme,
+            "transport_velocity": self.transport_velocity,
             "warnings": self.warnings,
             "steps": self.steps,
             "simulated_time": self.simulated_time,
@@ -161,7 +165,9 @@ def build_result(engine, plan, loop, fluid, geometry, config, n_solid_total, wal
         connected_porosity=getattr(geometry, "connected_porosity", None),
         tensor=_one_column(u_vec, engine.dim, fluid),
         step_scheme=(("split" if plan.split_step else "one_pass") if fixed else
-                     config["integrator"]["type"] + (" (split)" if plan.split_step else "")))
+                     config["integrator"]["type"] + (" (split)" if plan.split_step else "")),
+        transport_velocity=({"background_pressure": float(engine.P.pb)}
+                            if engine.transport else None))
 
 
 def time_averaged(res: Result, unsteady: dict, engine, fluid) -> None:

@@ -124,9 +124,12 @@ def test_creeping_equals_dynamic_at_low_reynolds():
     """At Re = 0.01, over the start-up (particles move less than 5% of dx), fixed and
     moving particles give the same mean velocity to 0.1% for a cylinder array."""
     # morris walls in both modes (the mirror model, the fixed modes' default, needs fixed
-    # particles)
+    # particles); the moving particles move with the velocity, as Morris et al.'s do (the
+    # transport velocity's push rearranges them near the walls from the first steps:
+    # tests/test_transport_velocity.py)
     base = {"dimension": 2, "geometry": {"type": "cylinders", "solid_fraction": 0.3,
             "cell_size": 1e-3}, "resolution": 20, "kernel": "wendland_c2", "boundary": "morris",
+            "transport_velocity": "off",
             "fluid": {"body_force": [1.0, 0.0], "reynolds": 0.01}}
     U = {}
     for mode in ("dynamic", "creeping"):

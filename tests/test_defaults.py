@@ -23,7 +23,7 @@ def _sc(**kw):
 @pytest.mark.parametrize("re, mode, kernel, boundary", [
     (0.01, "creeping", "wendland_c2", "mirror"),
     (1.0, "eulerian", "wendland_c2", "mirror"),
-    (50.0, "dynamic", "cubic_spline", "morris")])
+    (50.0, "dynamic", "wendland_c2", "morris")])
 def test_unnamed_components_follow_the_mode(re, mode, kernel, boundary):
     sim = pph.Simulation.from_config(_sc(fluid={"body_force": [1.0, 0, 0], "reynolds": re}))
     assert sim.mode == mode

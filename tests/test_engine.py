@@ -79,7 +79,9 @@ def engine_pass(sim, x, v, rho):
     nc = int(np.prod(sim.engine.P.nc))
     S = State(x=x.copy(), v=v.copy(), rho=rho.copy(), a=np.zeros_like(x), drho=np.zeros(nf),
               p=np.zeros(nf), cell_of=np.zeros(nf, np.int64), cell_start=np.zeros(nc, np.int64),
-              cell_count=np.zeros(nc, np.int64), order=np.zeros(nf, np.int64))
+              cell_count=np.zeros(nc, np.int64), order=np.zeros(nf, np.int64),
+              vt=v.copy() if sim.engine.transport else np.zeros((0, dim)),
+              at=np.zeros_like(x) if sim.engine.transport else np.zeros((0, dim)))
     P = sim.engine.P
     sim.engine.module.build_cells_arrays(P.xs, P, np.zeros(len(P.xs), np.int64), P.s_start, P.s_count,
                                P.s_order)
@@ -141,7 +143,7 @@ def test_momentum_conserved_in_periodic_box(dim):
     sim = make_sim(dim, "wendland_c2", "rigid", geometry={"type": "box", "size": 1e-3},
                    res=10 if dim == 3 else 16)
     P = sim.engine.P._replace(body=np.zeros(3))
-    S = initial_state(sim.particles.x_fluid, P.nc, 1000.0, np.float64)
+    S = initial_state(sim.particles.x_fluid, P.nc, 1000.0, np.float64, sim.engine.transport)
     rng = np.random.default_rng(7)
     S.x[:] += rng.uniform(-0.2, 0.2, S.x.shape) * sim.plan.dx
     S.v[:] = rng.normal(0, 1e-4, S.v.shape)

@@ -50,6 +50,15 @@ CASES = {
         "run": {"mode": "eulerian", "tolerance": 1e-4}},
     "poiseuille_dynamic": dict(_PLATES, resolution=10, kernel="wendland_c2", boundary="morris",
                                run={"mode": "dynamic", "tolerance": 1e-4}),
+    "poiseuille_dynamic_plain": dict(_PLATES, resolution=10, kernel="wendland_c2",
+                                     boundary="morris", transport_velocity="off",
+                                     run={"mode": "dynamic", "tolerance": 1e-4}),
+    # the transport velocity under each of its momentum terms (the default's none above)
+    **{f"cylinders_dynamic_transport_{c}": dict(
+        _CYL, resolution=12, boundary="morris", transport_correction=c,
+        fluid={"body_force": [1.0, 0.0], "reynolds": 1.0},
+        run={"mode": "dynamic", "stop": "steps", "max_steps": 3000})
+       for c in ("none", "stress", "advective")},
 }
 
 STUDY = {"name": "golden_study",

@@ -157,15 +157,15 @@ def test_porosph_regimes_refuses_bad_reynolds_numbers(tmp_path, capsys):
 
 def test_the_resolution_limit_is_the_wall_layer_against_the_kernel_support():
     """Re <= (l / rc)^2: the square array at 16 across has d = 8.07 dx; Wendland C2 at
-    h = 1.5 dx has rc = 3 dx (fixed particles), the cubic spline at h = 2 dx has rc = 4 dx
-    (moving particles), and run.mode: auto takes the stricter."""
+    h = 1.5 dx has rc = 3 dx, with fixed and with moving particles (the modes' default
+    kernel), and run.mode: auto takes the stricter; quintic at h = 1.2 dx has rc = 3.6 dx."""
     import math
     import porosph as pph
     from porosph.plan import resolved_reynolds_for
     from porosph.plugins import get_manager
     from porosph.scene import Scene
     import yaml
-    for mode, rc in (("eulerian", 3.0), ("dynamic", 4.0), ("auto", 4.0)):
+    for mode, rc in (("eulerian", 3.0), ("dynamic", 3.0), ("auto", 3.0)):
         cfg = pph.load_config(dict(yaml.safe_load(CYL), run={"mode": mode}))
         scene = Scene.from_config(cfg)
         d = 2 * scene.geometry.a
@@ -187,7 +187,7 @@ def test_porosph_regimes_refuses_or_leaves_out_unresolved_reynolds_numbers(tmp_p
     out = tmp_path / "r"
     assert main(["regimes", str(cfg), "--out", str(out), "--re", "0.001", "0.01", "50"]) == 2
     err = capsys.readouterr().err
-    assert "fluid.reynolds 50 above 4.07" in err and "Re 50: dx <= 1.78e-05 m" in err, err
+    assert "fluid.reynolds 50 above 7.24" in err and "Re 50: dx <= 2.38e-05 m" in err, err
     assert not (out / "cases").exists()
     assert main(["regimes", str(cfg), "--out", str(out), "--re", "0.001", "50",
                  "--skip-unresolved"]) == 2

@@ -55,10 +55,13 @@ _SOLID_PRESSURE = {"fixed": 0, "extrapolated": 1, "adjoint": 2}
 # boundary.wall_distance -> the engine's WALL_DISTANCE constant: which wall distance the
 # fused pass computes for a fluid particle near solids
 WALL_DISTANCE = {"none": 0, "geometry": 1, "kernel_sum": 2}
+# transport_correction -> the engine's TVF_CORRECTION constant (codegen FLUID_PAIR)
+TRANSPORT_CORRECTION = {"none": 0, "stress": 1, "advective": 2}
 
 
 def build_module(kernel, eos, boundary, integrator, dim: int, has_solids: bool,
-                 fastmath: bool = False, solid_pressure: str = "fixed", advect: bool = False):
+                 fastmath: bool = False, solid_pressure: str = "fixed", advect: bool = False,
+                 transport: bool = False, transport_correction: str = "none"):
     """Return the engine module for this combination (generated, imported, cached)."""
     if has_solids and solid_pressure not in _SOLID_PRESSURE:
         raise ValueError(f"boundary {boundary.name}: pressure = {solid_pressure!r}; allowed: "
@@ -77,13 +80,16 @@ def build_module(kernel, eos, boundary, integrator, dim: int, has_solids: bool,
     subs = {
         "$DESCRIPTION": f"kernel={kernel.name} eos={eos.name} boundary={boundary.name} "
                         f"integrator={integrator.name} dim={dim} solids={has_solids} "
-                        f"advect={bool(advect)}",
+                        f"advect={bool(advect)} transport={bool(transport)}"
+                        f"{' (' + transport_correction + ')' if transport else ''}",
         "$KERNEL_MODULE": kmod, "$KERNEL_F": kf, "$KERNEL_DFDQ": kdf,
         "$EOS_MODULE": emod, "$EOS_FN": ef,
         "$BOUNDARY_IMPORTS": "\n".join(imports),
         "$DIM": str(int(dim)), "$SUPPORT": repr(float(kernel.support)),
         "$HAS_SOLIDS": str(bool(has_solids)), "$WALL_DISTANCE": str(wall_distance),
         "$ADVECT": str(bool(advect)),
+        "$TVF": str(bool(transport)),
+        "$TVF_CORRECTION": str(TRANSPORT_CORRECTION[transport_correction] if transport else 0),
         "$SOLID_PRESSURE": str(_SOLID_PRESSURE[solid_pressure] if has_solids else 0),
         "$INTERACT_SOURCE": codegen.interact_source(
             bool(fastmath), one_walk=has_solids and wall_distance != 2, terms=terms)

@@ -201,7 +201,38 @@ v0 = vi0 - vf[j, 0]
 v1 = vi1 - vf[j, 1]
 v2 = (vi2 - vf[j, 2]) if D == 3 else 0.0
 rhoj = rhof[j]
-dr += m * (v0 * r0 + v1 * r1 + v2 * r2) * F
+if TVF:
+    # Transport-velocity formulation (Adami, Hu & Adams 2013, J. Comput. Phys. 241, 292):
+    # particles move with vt = v + dvt, dvt from the background pressure's push
+    # -p_b sum_j m_j (1/rho_i^2 + 1/rho_j^2) grad_i W_ij (their eq. 13, in the pair form of
+    # Morris et al.'s pressure term); the density follows their motion (Morris eq. 4 with vt,
+    # the time derivative of the summation density the paper uses)
+    dr += m * ((ti0 - vtf[j, 0]) * r0 + (ti1 - vtf[j, 1]) * r1
+               + (((ti2 - vtf[j, 2]) * r2) if D == 3 else 0.0)) * F
+    if TVF_CORRECTION == 1:
+        # the paper's stress term (1/rho) div A, A = rho v (vt - v) (their eq. 8):
+        # sum_j m_j (A_i / rho_i^2 + A_j / rho_j^2) . grad_i W_ij
+        ej = ((vtf[j, 0] - vf[j, 0]) * r0 + (vtf[j, 1] - vf[j, 1]) * r1
+              + (((vtf[j, 2] - vf[j, 2]) * r2) if D == 3 else 0.0)) * irho[j]
+        ei = (ei0 * r0 + ei1 * r1 + ei2 * r2) * irhoi
+        fa = m * F
+        a0 += fa * (vi0 * ei + vf[j, 0] * ej)
+        a1 += fa * (vi1 * ei + vf[j, 1] * ej)
+        if D == 3:
+            a2 += fa * (vi2 * ei + vf[j, 2] * ej)
+    elif TVF_CORRECTION == 2:
+        # the velocity seen from a particle that moves with vt: + ((vt - v) . grad) v (the
+        # advective form; the difference form of the SPH gradient as in ADVECT)
+        adv = -m * irho[j] * (ei0 * r0 + ei1 * r1 + ei2 * r2) * F
+        a0 += adv * v0
+        a1 += adv * v1
+        a2 += adv * v2
+    fb = -m * pb * (irhoi * irhoi + irho[j] * irho[j]) * F
+    b0 += fb * r0
+    b1 += fb * r1
+    b2 += fb * r2
+else:
+    dr += m * (v0 * r0 + v1 * r1 + v2 * r2) * F
 fp = -m * (pi_r2 + pr2[j]) * F
 fv = m * two_mu * irhoi * irho[j] * (rr2 * F / (rr2 + eta2))
 a0 += fp * r0 + fv * v0
@@ -236,7 +267,10 @@ gsum += rhof[j] * (body[0] * r0 + body[1] * r1 + body[2] * r2) * w
 ADJOINT_SUM = """
 rr = math.sqrt(rr2)
 F = fnorm * kernel_dfdq(rr * hinv) / rr
-qs -= m * (vf[j, 0] * r0 + vf[j, 1] * r1 + ((vf[j, 2] * r2) if D == 3 else 0.0)) * F
+if TVF:                        # the velocities the particles move with (FLUID_PAIR)
+    qs -= m * (vtf[j, 0] * r0 + vtf[j, 1] * r1 + ((vtf[j, 2] * r2) if D == 3 else 0.0)) * F
+else:
+    qs -= m * (vf[j, 0] * r0 + vf[j, 1] * r1 + ((vf[j, 2] * r2) if D == 3 else 0.0)) * F
 """
 
 # A static wall: v_j = 0 in the continuity equation; the boundary model's own term
@@ -246,7 +280,26 @@ SOLID_PAIR = """
 rr = math.sqrt(rr2)
 F = fnorm * kernel_dfdq(rr * hinv) / rr
 $SOLID_VELOCITY
-dr += m * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
+if TVF:
+    # a static solid particle: vt_j = v_j = 0 (its A_j vanishes); the background pressure
+    # pushes the fluid off the wall as off any particle (FLUID_PAIR)
+    dr += m * (ti0 * r0 + ti1 * r1 + ti2 * r2) * F
+    if TVF_CORRECTION == 1:           # the stress term's A_i (a solid particle's A_j = 0)
+        ei = (ei0 * r0 + ei1 * r1 + ei2 * r2) * irhoi * m * F
+        a0 += vi0 * ei
+        a1 += vi1 * ei
+        a2 += vi2 * ei
+    elif TVF_CORRECTION == 2:         # the advective form, w the wall model's v_i - v_j
+        adv = -m / rho0 * (ei0 * r0 + ei1 * r1 + ei2 * r2) * F
+        a0 += adv * w0
+        a1 += adv * w1
+        a2 += adv * w2
+    fb = -m * pb * (irhoi * irhoi + irho0 * irho0) * F
+    b0 += fb * r0
+    b1 += fb * r1
+    b2 += fb * r2
+else:
+    dr += m * (vi0 * r0 + vi1 * r1 + vi2 * r2) * F
 if SOLID_PRESSURE == 2:
     # the adjoint of the extrapolated solid pressure (_solid_pressure_pass): the density rate
     # Q_s the static solid particle j would have, handed back to the fluid particles its
@@ -403,6 +456,12 @@ def {name}({args}):
     irho0 = 1.0 / rho0
     psol = P.psol
     qsol = P.qsol
+    vtf = S.vt
+    atf = S.at
+    pb = P.pb
+    if TVF and (vtf.shape[0] != nf or atf.shape[0] != nf):
+        raise ValueError("transport velocity on: S.vt and S.at must hold every fluid "
+                         "particle (porosph.engine.prepare.initial_state(..., transport=True))")
 {solid_pass}{boundary_pass}    for i in prange(nf):
         xi0 = xf[i, 0]
         xi1 = xf[i, 1]
@@ -413,10 +472,26 @@ def {name}({args}):
         rhoi = rhof[i]
         pi_r2 = pr2[i]
         irhoi = irho[i]
+        ti0 = vi0
+        ti1 = vi1
+        ti2 = vi2
+        ei0 = 0.0
+        ei1 = 0.0
+        ei2 = 0.0
+        if TVF:
+            ti0 = vtf[i, 0]
+            ti1 = vtf[i, 1]
+            ti2 = vtf[i, 2] if D == 3 else 0.0
+            ei0 = ti0 - vi0
+            ei1 = ti1 - vi1
+            ei2 = ti2 - vi2
 {cell}
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
+        b0 = 0.0
+        b1 = 0.0
+        b2 = 0.0
         dr = 0.0
         wf = wself
 {neighbours}
@@ -425,6 +500,11 @@ def {name}({args}):
         if D == 3:
             af[i, 2] = a2 + body[2]
         drf[i] = dr
+        if TVF:
+            atf[i, 0] = b0
+            atf[i, 1] = b1
+            if D == 3:
+                atf[i, 2] = b2
 '''
 
 
@@ -465,7 +545,12 @@ rr = math.sqrt(rr2)
 F = fnorm * kernel_dfdq(rr * hinv) / rr
 vr = vi0 * r0 + vi1 * r1 + vi2 * r2
 rhoj = rhof[j]
-dr += m * (vr - (vf[j, 0] * r0 + vf[j, 1] * r1 + ((vf[j, 2] * r2) if D == 3 else 0.0))) * F
+if TVF:
+    # the transport velocities the particles move with (FLUID_PAIR)
+    dr += m * (ti0 * r0 + ti1 * r1 + ti2 * r2
+               - (vtf[j, 0] * r0 + vtf[j, 1] * r1 + ((vtf[j, 2] * r2) if D == 3 else 0.0))) * F
+else:
+    dr += m * (vr - (vf[j, 0] * r0 + vf[j, 1] * r1 + ((vf[j, 2] * r2) if D == 3 else 0.0))) * F
 if ADVECT:
     dr += m / rhoj * vr * F * (rhoi - rhoj)
 """
@@ -474,7 +559,10 @@ DENSITY_RATE_SOLID = """
 rr = math.sqrt(rr2)
 F = fnorm * kernel_dfdq(rr * hinv) / rr
 vr = vi0 * r0 + vi1 * r1 + vi2 * r2
-dr += m * vr * F
+if TVF:
+    dr += m * (ti0 * r0 + ti1 * r1 + ti2 * r2) * F
+else:
+    dr += m * vr * F
 if SOLID_PRESSURE == 2:
     dr += whnorm * kernel_f(rr * hinv) * qsol[j]      # the adjoint term (SOLID_PAIR)
 if ADVECT:
@@ -507,6 +595,7 @@ def {name}({args}):
     drf = S.drho
     rho0 = P.rho0
     qsol = P.qsol
+    vtf = S.vt
 {_solid_pressure_pass(stencil, pressure=False)}    for i in prange(nf):
         xi0 = xf[i, 0]
         xi1 = xf[i, 1]
@@ -515,6 +604,13 @@ def {name}({args}):
         vi1 = vf[i, 1]
         vi2 = vf[i, 2] if D == 3 else 0.0
         rhoi = rhof[i]
+        ti0 = vi0
+        ti1 = vi1
+        ti2 = vi2
+        if TVF:
+            ti0 = vtf[i, 0]
+            ti1 = vtf[i, 1]
+            ti2 = vtf[i, 2] if D == 3 else 0.0
 {cell}
         dr = 0.0
 {neighbours}

@@ -68,6 +68,13 @@ class PreparedEngine:
     # every fluid particle's viscous damping rate at rest, walls included (where the plan
     # bounds dt by it; the steady solver's viscous preconditioner reads it too)
     rest_viscous_diagonal: np.ndarray | None = None
+    # the transport velocity's p_b over rho0 c^2 (config transport_pressure; set_plan)
+    transport_pressure: float = 1.0
+
+    @property
+    def transport(self) -> bool:
+        """Whether the particles move with the transport velocity (Adami, Hu & Adams 2013)."""
+        return self.S.vt.shape[0] > 0
 
     @property
     def n_fluid(self) -> int:
@@ -100,7 +107,9 @@ class PreparedEngine:
         eos_params = eos.make_params(rho0, plan.sound_speed, eos_options)
         ps = float(eos.pressure(rho0, eos_params))
         n = max(self.P.xs.shape[0], 1)
-        self.P = self.P._replace(eos=eos_params, ps=ps, psol=np.full(n, ps))
+        # the transport velocity's background pressure, p_b = transport_pressure rho0 c^2
+        pb = self.transport_pressure * rho0 * plan.sound_speed ** 2
+        self.P = self.P._replace(eos=eos_params, ps=ps, psol=np.full(n, ps), pb=float(pb))
         return ps
 
     def chunk_function(self):
@@ -120,6 +129,9 @@ class PreparedEngine:
         if self.fixed:
             self.module.interact_fixed(self.S, self.P, self.ST, True)
         else:
+            if self.transport:
+                # outside a step no background push is under way: vt = v
+                self.S.vt[:] = self.S.v
             self.module.interact(self.S, self.P)
 
     def reorder(self):
@@ -127,7 +139,7 @@ class PreparedEngine:
         chunks only)."""
         S = self.S
         perm = np.argsort(S.cell_of, kind="stable")
-        for arr in (S.x, S.v, S.rho, S.a, S.drho, S.p):
+        for arr in (S.x, S.v, S.rho, S.a, S.drho, S.p) + ((S.vt, S.at) if S.vt.shape[0] else ()):
             arr[:] = arr[perm]
         self.module.build_cells(S, self.P)
 
@@ -157,22 +169,25 @@ def prepare(scene, particles, kernel, eos, boundary, integrator, cfg, fluid, lay
     dim = scene.dim
     t0 = time.perf_counter()
     ns = particles.x_solid.shape[0]
+    transport = transport_velocity(cfg, lay, integrator, kernel)
     mod = build_module(kernel, eos, boundary, integrator, dim, ns > 0,
                        solid_pressure=cfg["boundary"].get("pressure", "fixed"),
-                       advect=lay.mode == "eulerian")
+                       advect=lay.mode == "eulerian", transport=transport,
+                       transport_correction=cfg.get("transport_correction", "none"))
     t_import = time.perf_counter() - t0
     dom = scene.domain(lay.support)
     lo, L, per = dom.lo, dom.L, dom.periodic
     nlat = np.rint(L / lay.dx).astype(int)
     P = _params(scene, particles, kernel, boundary, cfg, fluid, lay, lo, L, per)
     dtype = np.dtype(cfg["run"]["precision"])      # the engine specialises on it
-    S = initial_state(particles.x_fluid, P.nc, fluid.density, dtype)
+    S = initial_state(particles.x_fluid, P.nc, fluid.density, dtype, transport)
     eng = PreparedEngine(
         module=mod, P=P, S=S, ST=None, dim=dim, dx=lay.dx, h=lay.h, support=lay.support,
         lo=lo, L=L, periodic=per, lattice_shape=nlat, mass=fluid.density * lay.dx**dim,
         cell_volume=dom.cell_volume, force_direction=fluid.force_direction,
         kernel=kernel, boundary=boundary, mode=lay.mode, damping_rate=0.0,
-        timings={"module_import_s": t_import})
+        timings={"module_import_s": t_import},
+        transport_pressure=float(cfg.get("transport_pressure", 1.0)))
     tc = time.perf_counter()
     mod.fluid_wall_distances(S.x, P, np.zeros(S.x.shape[0]))
     _static_wall_data(eng, scene, damping=cfg["time_step"]["dt"] is None)
@@ -193,7 +208,7 @@ def redirect(eng: PreparedEngine, particles, fluid) -> PreparedEngine:
     P = eng.P
     P = P._replace(body=pad3(np.asarray(fluid.body_force, dtype=np.float64), eng.dim),
                    psol=P.psol.copy(), qsol=P.qsol.copy(), vsol=P.vsol.copy(), ds=P.ds.copy())
-    S = initial_state(particles.x_fluid, P.nc, fluid.density, eng.S.v.dtype)
+    S = initial_state(particles.x_fluid, P.nc, fluid.density, eng.S.v.dtype, eng.transport)
     eng.module.build_cells(S, P)
     new = dataclasses.replace(eng, P=P, S=S, force_direction=fluid.force_direction, plan=None,
                               timings={"module_import_s": 0.0, "static_setup_shared": True})
@@ -232,22 +247,43 @@ def _params(scene, particles, kernel, boundary, cfg, fluid, lay, lo, L, per) -> 
         sdf_n=pad3(sdf_n, dim, 1).astype(np.int64),
         m=float(fluid.density * lay.dx**dim), h=float(h),
         sigma_h=float(kernel.sigma[dim] / h**dim), mu=float(fluid.dynamic_viscosity),
-        eta2=float(cfg["viscous_eta"] * h**2), rho0=float(fluid.density), ps=0.0,
+        eta2=float(cfg["viscous_eta"] * h**2), rho0=float(fluid.density), ps=0.0, pb=0.0,
         eos=np.zeros(2), bnd=boundary.make_params(cfg["boundary"]),
         body=pad3(np.asarray(fluid.body_force, dtype=np.float64), dim))
 
 
-def initial_state(x, nc3, rho0, dtype) -> State:
-    """The fluid at rest at the positions x."""
+def transport_velocity(cfg, lay, integrator, kernel) -> bool:
+    """Whether the particles move with the transport velocity (Adami, Hu & Adams 2013):
+    config key transport_velocity for moving particles (auto: with a kernel free of the
+    pairing instability, which the background pressure triggers in the others); fixed
+    particles never move."""
+    want = cfg.get("transport_velocity", "auto")
+    if lay.fixed or want == "off" or (want == "auto" and not kernel.pairing_free):
+        return False
+    if not getattr(integrator, "transport_velocity", False):
+        if want == "on":
+            raise ConfigError(f"transport_velocity = on: integrator '{integrator.name}' does "
+                              "not drift the particles with the transport velocity (its "
+                              "IntegratorSpec.transport_velocity is false); allowed: off, or "
+                              "an integrator that does (verlet)")
+        return False
+    return True
+
+
+def initial_state(x, nc3, rho0, dtype, transport: bool = False) -> State:
+    """The fluid at rest at the positions x; ``transport``: with the transport velocity's
+    arrays (else empty)."""
     nf = x.shape[0]
     dim = x.shape[1]
     ncells = int(np.prod(nc3))
+    nt = nf if transport else 0
     return State(
         x=np.array(x, dtype=np.float64, order="C", copy=True),
         v=np.zeros((nf, dim), dtype), rho=np.full(nf, rho0, dtype),
         a=np.zeros((nf, dim), dtype), drho=np.zeros(nf, dtype), p=np.zeros(nf, dtype),
         cell_of=np.zeros(nf, np.int64), cell_start=np.zeros(ncells, np.int64),
-        cell_count=np.zeros(ncells, np.int64), order=np.zeros(nf, np.int64))
+        cell_count=np.zeros(ncells, np.int64), order=np.zeros(nf, np.int64),
+        vt=np.zeros((nt, dim), dtype), at=np.zeros((nt, dim), dtype))
 
 
 def _static_wall_data(eng: PreparedEngine, scene, damping: bool = True):

@@ -11,6 +11,10 @@ from collections import namedtuple
 State = namedtuple("State", [
     "x", "v", "rho", "a", "drho", "p",          # fluid particles (nf, D) / (nf,)
     "cell_of", "cell_start", "cell_count", "order",   # fluid cell list
+    "vt", "at",                                 # transport-velocity formulation: the velocity
+                                                # the particles move with and the background
+                                                # pressure's acceleration (nf, D); (0, D)
+                                                # where it is off
 ])
 
 Params = namedtuple("Params", [
@@ -23,6 +27,7 @@ Params = namedtuple("Params", [
     "lo", "L", "cs", "nc", "per",              # box origin, edge, cell size, cells, periodic flags
     "sdf", "sdf_lo", "sdf_h", "sdf_n",         # signed wall distance on a periodic node grid
     "m", "h", "sigma_h", "mu", "eta2", "rho0", "ps",   # constants; ps: solid pressure
+    "pb",                                      # background pressure (transport velocity), Pa
     "eos", "bnd", "body",                      # eos params, boundary params, body force (3,)
 ])
 

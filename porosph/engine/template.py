@@ -33,6 +33,9 @@ SOLID_PRESSURE = $SOLID_PRESSURE    # 0: p(rho0), 1: extrapolated from the fluid
 WALL_DISTANCE = $WALL_DISTANCE      # the fluid particle's wall distance: 0 none, 1 from the
                                 # distance field (with the normal), 2 from kernel sums
 ADVECT = $ADVECT             # Eulerian advection terms (fixed particles at finite Re)
+TVF = $TVF                   # transport-velocity formulation (moving particles; Adami 2013)
+TVF_CORRECTION = $TVF_CORRECTION    # its momentum correction: 0 none, 1 the stress term
+                                    # div(rho v (vt - v)) / rho, 2 ((vt - v) . grad) v
 ZLO = -1 if D == 3 else 0
 ZHI = 2 if D == 3 else 1
 

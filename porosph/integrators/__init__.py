@@ -18,6 +18,9 @@ class IntegratorSpec:
     description: str = ""
     reference: str = ""
     params: dict = field(default_factory=dict)
+    # whether its steps drift the particles with the transport velocity S.vt (set from S.v
+    # and the background pressure's S.at, Adami, Hu & Adams 2013) where the engine's TVF is on
+    transport_velocity: bool = False
 
     @property
     def has_split(self) -> bool:

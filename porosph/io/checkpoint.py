@@ -25,7 +25,7 @@ def physics_key(config) -> str:
 
 
 def save_checkpoint(path, S, t, step, history, config):
-    atomic_save_npz(path, x=S.x, v=S.v, rho=S.rho, a=S.a, drho=S.drho,
+    atomic_save_npz(path, x=S.x, v=S.v, rho=S.rho, a=S.a, drho=S.drho, at=S.at,
                     t=np.array(t), step=np.array(step),
                     history=np.array(json.dumps(history)),
                     config=np.array(physics_key(config)))
@@ -45,6 +45,8 @@ def _fill_state(z, path, S, config):
                           "remove it or run without --resume")
     for name in ("x", "v", "rho", "a", "drho"):
         getattr(S, name)[:] = z[name]
+    if S.at.shape[0]:                   # the background pressure's push (transport velocity)
+        S.at[:] = z["at"]
 
 
 def save_stability_checkpoint(path, S, loop, probe, phase, t_test, v_steady, rho_steady,
@@ -54,7 +56,7 @@ def save_stability_checkpoint(path, S, loop, probe, phase, t_test, v_steady, rho
     unstable state from ``t_test`` on) and the steady state it tests."""
     probe_records = {"t": probe.t, "rate": probe.rate, "deviation": probe.deviation,
                      "verdict": probe.verdict}
-    atomic_save_npz(path, x=S.x, v=S.v, rho=S.rho, a=S.a, drho=S.drho,
+    atomic_save_npz(path, x=S.x, v=S.v, rho=S.rho, a=S.a, drho=S.drho, at=S.at,
                     t=np.array(loop.t), step=np.array(loop.step),
                     chunk_index=np.array(loop.chunk_index),
                     history=np.array(json.dumps(loop.history)),

@@ -21,6 +21,11 @@ class KernelSpec:
     description: str = ""
     reference: str = ""
     params: dict = field(default_factory=dict)
+    # free of the pairing instability at any neighbour number (a kernel whose Fourier
+    # transform is non-negative: the Wendland functions, Dehnen & Aly 2012, MNRAS 425, 1068,
+    # sec. 3); the transport velocity's background pressure pairs the others' particles
+    # (docs/choices.md, "Transport velocity")
+    pairing_free: bool = False
 
     def w(self, r, h, dim):
         """Kernel value (numpy, vectorised), for analysis and tests."""

@@ -35,6 +35,7 @@ SPEC = KernelSpec(
     h_over_dx=1.5,      # chosen by measurement: docs/choices.md
     description="Wendland C2, support 2h (free of the pairing instability)",
     reference="Wendland (1995) Adv. Comput. Math. 4:389; Dehnen & Aly (2012) MNRAS 425:1068",
+    pairing_free=True,
 )
 
 

@@ -12,7 +12,7 @@ def porosph_schemes():
         Scheme("morris1997",
                defaults={"kernel": "auto", "boundary": "auto",
                          "integrator": "verlet", "eos": "linear"},
-               mode_defaults={"kernel": {"fixed": "wendland_c2", "dynamic": "cubic_spline"},
+               mode_defaults={"kernel": {"fixed": "wendland_c2", "dynamic": "wendland_c2"},
                               "boundary": {"fixed": "mirror", "dynamic": "morris"}},
                mode_reasons={
                    "fixed": "fixed particles (creeping or eulerian mode): mirror walls with "
@@ -23,13 +23,14 @@ def porosph_schemes():
                             "+0.3%, at 100 across; docs/choices.md, 'Wall model on curved "
                             "walls')",
                    "dynamic": "moving particles (dynamic mode): morris walls (the mirror model "
-                              "needs fixed particles) with cubic_spline at h = 2 dx, whose "
-                              "viscous operator has no resolution-independent floor "
-                              "(docs/choices.md, 'Smoothing length per kernel'); "
-                              "quintic_spline at h = dx is more accurate on plane Poiseuille "
-                              "(k +0.18% against +0.46% at 40 across) at 9 times the steps "
-                              "(docs/validation/poiseuille.md): name it where accuracy "
-                              "matters more than time"},
+                              "needs fixed particles) with wendland_c2 at h = 1.5 dx and the "
+                              "transport velocity (Adami, Hu & Adams 2013), which keeps the "
+                              "particles evenly spread: on the square cylinder array at 50 "
+                              "across k is +0.79% from the FEM at Re 1, 0.21% from the same "
+                              "kernel and walls on fixed particles, where without it the "
+                              "particles disorder and k is -6.5%; the background pressure "
+                              "pairs cubic_spline's particles (docs/choices.md, 'Transport "
+                              "velocity')"},
                description="Morris 1997 WCSPH with porosph's measured defaults"),
         Scheme("morris1997_published",
                defaults={"kernel": "quintic_spline", "boundary": "morris",

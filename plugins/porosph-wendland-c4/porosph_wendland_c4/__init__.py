@@ -40,6 +40,7 @@ SPEC = KernelSpec(
     h_over_dx=2.0,
     description="Wendland C4, support 2h (plugin example)",
     reference="Wendland (1995); Dehnen & Aly (2012) MNRAS 425:1068",
+    pairing_free=True,
 )
 
 
