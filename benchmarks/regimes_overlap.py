@@ -38,7 +38,7 @@ from validate_regimes import ARRAYS, FLUID, MESH  # noqa: E402  (the same cases 
 STEP_CAP = 4        # the dynamic march's cap, in a-priori steps to steady state
 
 
-def config(arrangement, fraction, n, re, mode, threads=2, tolerance=1e-5):
+def config(arrangement, fraction, n, re, mode, threads=2, tolerance=1e-5, transport="auto"):
     run = {"mode": mode, "stop": "steady", "tolerance": tolerance, "threads": threads,
            "progress_seconds": 1e9}
     if mode == "eulerian":
@@ -50,19 +50,20 @@ def config(arrangement, fraction, n, re, mode, threads=2, tolerance=1e-5):
                          "solid_fraction": fraction},
             "resolution": n,
             "fluid": dict(FLUID, body_force=[1.0, 0.0], reynolds=re),
+            "transport_velocity": transport,
             "run": run}
 
 
-def run_mode(arrangement, fraction, n, re, mode, threads):
+def run_mode(arrangement, fraction, n, re, mode, threads, transport="auto"):
     import porosph as pph
     from porosph.analysis.regimes import unsteady_signature
-    sim = pph.Simulation.from_config(config(arrangement, fraction, n, re, mode, threads))
+    make = lambda: config(arrangement, fraction, n, re, mode, threads, transport=transport)
+    sim = pph.Simulation.from_config(make())
     geo = sim.scene.geometry
     if mode == "dynamic":
         # the march's cap: STEP_CAP times the planner's a-priori steps to steady state
-        est = pph.Simulation.from_config(config(arrangement, fraction, n, re, mode, threads),
-                                         dry_run=True).estimate
-        cfg = config(arrangement, fraction, n, re, mode, threads)
+        est = pph.Simulation.from_config(make(), dry_run=True).estimate
+        cfg = make()
         cfg["run"]["max_steps"] = int(max(20_000, STEP_CAP * est.steps))
         sim = pph.Simulation.from_config(cfg)
     from porosph.solvers.callbacks import SimulationUnstable
@@ -76,6 +77,7 @@ def run_mode(arrangement, fraction, n, re, mode, threads):
                 "boundary": sim.config["boundary"]["type"]}, geo
     wall = time.perf_counter() - t
     out = {"mode": res.mode, "kernel": res.config["kernel"]["type"],
+           "transport_velocity": res.transport_velocity is not None,
            "boundary": res.config["boundary"]["type"], "reynolds": float(res.reynolds),
            # the final state's k_app (an unsteady run reports its time average as
            # res.permeability and keeps the final one under res.unsteady)
@@ -95,11 +97,12 @@ def run_mode(arrangement, fraction, n, re, mode, threads):
     return out, geo
 
 
-def measure(array, n, reynolds, threads=2):
+def measure(array, n, reynolds, threads=2, again=False):
     from porosph.analysis.fem import fem_reference
     from porosph.io import atomic_write_text
     data = json.loads(DATA.read_text()) if DATA.exists() else {"rows": []}
-    done = {(r["array"], r["resolution"], r["target_reynolds"]) for r in data["rows"]}
+    done = set() if again else {(r["array"], r["resolution"], r["target_reynolds"])
+                                for r in data["rows"]}
     arr, frac = ARRAYS[array]
     print(f"{'Re':>7s} {'eulerian k_app':>15s} {'dynamic k_app':>14s} {'FEM':>12s} "
           f"{'dyn steps':>9s} {'dyn s':>7s}", flush=True)
@@ -110,6 +113,8 @@ def measure(array, n, reynolds, threads=2):
         print(f"eulerian Re {eu['reynolds']:.3g}: k_app {eu['k_app']:.5e} in {eu['wall_s']:.0f} s",
               flush=True)
         dy, _ = run_mode(arr, frac, n, re, "dynamic", threads)
+        # the same moving particles without the transport velocity (Morris 1997 as such)
+        plain, _ = run_mode(arr, frac, n, re, "dynamic", threads, transport="off")
         t = time.perf_counter()
         try:
             kf = float(fem_reference(geo, FLUID["dynamic_viscosity"], FLUID["density"],
@@ -118,8 +123,10 @@ def measure(array, n, reynolds, threads=2):
         except RuntimeError:
             kf = None
         row = {"array": array, "resolution": n, "target_reynolds": re, "eulerian": eu,
-               "dynamic": dy, "k_fem": kf, "fem_wall_s": time.perf_counter() - t,
+               "dynamic": dy, "dynamic_plain": plain, "k_fem": kf, "fem_wall_s": time.perf_counter() - t,
                "threads": threads, "step_cap": STEP_CAP}
+        data["rows"] = [r for r in data["rows"] if (r["array"], r["resolution"],
+                                                     r["target_reynolds"]) != (array, n, re)]
         data["rows"].append(row)
         data["rows"].sort(key=lambda r: (r["array"], r["resolution"], r["target_reynolds"]))
         atomic_write_text(DATA, json.dumps(data, indent=1) + "\n")
@@ -152,12 +159,16 @@ def report():
         e0, d0 = sub[0]["eulerian"]["k_app"], kd(sub[0]["dynamic"])
         f0 = sub[0]["k_fem"]
         eu, dy = sub[0]["eulerian"], sub[0]["dynamic"]
+        tv = ("with the transport velocity" if dy.get("transport_velocity") else
+              "moving with the velocity")
         md += [f"## {a.replace('_', ', solid fraction ')}, {n} across", "",
                f"eulerian: kernel {eu['kernel']}, walls {eu['boundary']}; dynamic: kernel "
-               f"{dy['kernel']}, walls {dy['boundary']}.", "",
-               "| Re (eulerian / dynamic) | eulerian k_app / k_FEM - 1 | dynamic k_app / k_FEM "
-               "- 1 | k_app / k_0: eulerian / dynamic / FEM | dynamic: state | dynamic steps, "
-               "s | eulerian s |", "|---|---|---|---|---|---|---|"]
+               f"{dy['kernel']}, walls {dy['boundary']}, {tv}; dynamic, plain: the same "
+               "particles moving with the velocity (transport_velocity: off), where measured.",
+               "", "| Re (eulerian / dynamic) | eulerian k_app / k_FEM - 1 | dynamic k_app / "
+               "k_FEM - 1 | dynamic, plain: k_app / k_FEM - 1 | k_app / k_0: eulerian / "
+               "dynamic / FEM | dynamic: state | dynamic steps, s | eulerian s |",
+               "|---|---|---|---|---|---|---|---|"]
         for r in sub:
             e, d, kf = r["eulerian"], r["dynamic"], r["k_fem"]
             state = "unstable: " + d["unstable"][:120] if d.get("unstable") else \
@@ -169,8 +180,12 @@ def report():
             err = (lambda k: f"{100 * (k / kf - 1):+.2f}%") if kf else (lambda k: "no FEM")
             ratio = (f"{e['k_app'] / e0:.4f} / {kd(d) / d0:.4f} / "
                      + (f"{kf / f0:.4f}" if kf and f0 else "-"))
+            pl = r.get("dynamic_plain")
+            plain = "-" if pl is None else (
+                "unstable: " + pl["unstable"][:80] if pl.get("unstable") else err(kd(pl))
+                + ("" if pl["converged"] else " (not settled)"))
             md.append(f"| {e['reynolds']:.3g} / {d['reynolds']:.3g} | {err(e['k_app'])} | "
-                      f"{err(kd(d))} | {ratio} | {state} | {d['steps']}, "
+                      f"{err(kd(d))} | {plain} | {ratio} | {state} | {d['steps']}, "
                       f"{d['wall_s']:.0f} | {e['wall_s']:.0f} |")
         md.append("")
     atomic_write_text(DOC, "\n".join(md) + "\n")
@@ -184,9 +199,11 @@ def main(argv=None):
     ap.add_argument("--re", nargs="+", type=float, default=[1.0, 8.0])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--report", action="store_true")
+    ap.add_argument("--again", action="store_true",
+                    help="measure the asked points again where they are done")
     a = ap.parse_args(argv)
     if not a.report:
-        measure(a.array, a.resolution, a.re, a.threads)
+        measure(a.array, a.resolution, a.re, a.threads, a.again)
     report()
     return 0
 
