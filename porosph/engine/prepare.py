@@ -139,7 +139,8 @@ class PreparedEngine:
         chunks only)."""
         S = self.S
         perm = np.argsort(S.cell_of, kind="stable")
-        for arr in (S.x, S.v, S.rho, S.a, S.drho, S.p) + ((S.vt, S.at) if S.vt.shape[0] else ()):
+        for arr in (S.x, S.v, S.rho, S.a, S.drho, S.p) + ((S.vt, S.at) if self.transport
+                                                          else ()):
             arr[:] = arr[perm]
         self.module.build_cells(S, self.P)
 
