@@ -179,9 +179,10 @@ def critical(rows):
     return None, None, None
 
 
-def _discretisations(hi):
-    """Whether an unstable test may show the discretisation's instability, not the flow's."""
-    return hi["stability"]["steady_cell_reynolds"] >= DISCRETISATION_CELL_RE
+def _discretisations(cell_re):
+    """Whether an unstable test at this steady-state cell Reynolds number may show the
+    discretisation's instability, not the flow's."""
+    return cell_re >= DISCRETISATION_CELL_RE
 
 
 def _bracket(sub):
@@ -215,7 +216,7 @@ def _across_resolutions(groups):
                            f"{b[0][1]:.3g}; cell Reynolds numbers {b[1][0]:.3g} and "
                            f"{b[1][1]:.3g}" + (" (the unstable side at or above "
                                                f"{DISCRETISATION_CELL_RE:g})."
-                                               if b[1][1] >= DISCRETISATION_CELL_RE else "."))
+                                               if _discretisations(b[1][1]) else "."))
             elif stable:
                 top = max(stable, key=lambda x: x["reynolds"])
                 out.append(f"- {n} across: stable up to Re {top['reynolds']:.3g} (cell "
@@ -270,7 +271,7 @@ def _fem_onset(groups):
             if a != f["array"]:
                 continue
             rc, lo, hi = critical(sub)
-            if lo is not None and _discretisations(hi):
+            if lo is not None and _discretisations(hi["stability"]["steady_cell_reynolds"]):
                 ours.append(f"{n}: {lo['reynolds']:.3g} / ({hi['reynolds']:.3g}, cell Re "
                             f"{hi['stability']['steady_cell_reynolds']:.3g})")
             elif lo is not None:
@@ -450,11 +451,12 @@ def report():
                      f"{min(x['stability']['steady_cell_reynolds'] for x in sub):.3g}"
                      + (f", at or above {DISCRETISATION_CELL_RE:g}: the discretisation's "
                         "instability can account for it)"
-                        if all(_discretisations(x) for x in sub) else ")"))
+                        if all(_discretisations(x["stability"]["steady_cell_reynolds"])
+                               for x in sub) else ")"))
         else:
             cl, ch = (lo["stability"]["steady_cell_reynolds"],
                       hi["stability"]["steady_cell_reynolds"])
-            if _discretisations(hi):
+            if _discretisations(ch):
                 line += (f"stable at Re {lo['reynolds']:.3g} (cell Reynolds number {cl:.3g}); "
                          f"the next test, unstable at Re {hi['reynolds']:.3g}, has a cell "
                          f"Reynolds number of {ch:.3g}, at or above "

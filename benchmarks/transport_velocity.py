@@ -56,9 +56,9 @@ def run(re, variant, end_time, threads):
         t0 = time.perf_counter()
         r = pph.Simulation.from_config(cfg).run(quiet=True)
         row.update(reynolds=float(r.reynolds), k_app=float(r.permeability),
-                   drift_per_s=0.0, fluctuation=0.0, steps=int(r.steps), nearest_min=1.0,
-                   nearest_std=0.0, wall_s=time.perf_counter() - t0,
-                   stepping_s=float("nan"), fixed=True)
+                   drift_per_s=None, fluctuation=None, steps=int(r.steps), nearest_min=None,
+                   nearest_std=None, wall_s=time.perf_counter() - t0, stepping_s=None,
+                   fixed=True)
         return row
     cfg = config("square", 0.2, N, re, "dynamic", threads, transport=transport)
     cfg.update(kernel=kernel, boundary="morris", transport_correction=correction)
